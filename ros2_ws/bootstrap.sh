@@ -75,7 +75,7 @@ if ! stamp_ok cmake-fix "${REQ_HASH}"; then
 fi
 
 # --- 4. colcon build --------------------------------------------------------------------------
-mapfile -t SRC_FILES < <(cd "${REPO_DIR}" && find src -type f \
+mapfile -t SRC_FILES < <(cd "${REPO_DIR}" && find src config -type f \
   -not -path '*/__pycache__/*' -not -name '*.pyc' | LC_ALL=C sort)
 BUILD_HASH="$( (cd "${REPO_DIR}" && hash_of "${SRC_FILES[@]}" ros2_ws/colcon_defaults.yaml) \
   )-${REQ_HASH}"

@@ -25,7 +25,10 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-42}"
 export NECK_REPO="$(cd "${_neck_ws}/.." && pwd)"
 if [[ "${1:-}" != "--no-install" && -f "${_neck_ws}/install/local_setup.bash" ]]; then
+  # colcon's setup scripts read unset variables: relax `set -u` while sourcing them.
+  case $- in *u*) _neck_nounset=1; set +u ;; *) _neck_nounset=0 ;; esac
   # shellcheck source=/dev/null
   source "${_neck_ws}/install/local_setup.bash"
+  [[ ${_neck_nounset} -eq 1 ]] && set -u
 fi
-unset _neck_ws _neck_venv _neck_site _neck_ld _d
+unset _neck_ws _neck_venv _neck_site _neck_ld _d _neck_nounset

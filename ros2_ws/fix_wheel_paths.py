@@ -1,4 +1,5 @@
-"""Repair the build-machine paths that the ROS 2 Jazzy PyPI wheels hard-code.
+"""
+Repair the build-machine paths that the ROS 2 Jazzy PyPI wheels hard-code.
 
 The wheels were built under /opt/python/cp311-cp311 and their exported CMake files (and the
 ament resource index) name that prefix: the Python include directory, the numpy include

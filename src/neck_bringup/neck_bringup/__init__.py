@@ -1,0 +1,1 @@
+"""Graph runner, bag tools, recorder, validator and experiment runner of the neck graph."""

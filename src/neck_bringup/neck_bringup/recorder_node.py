@@ -1,0 +1,139 @@
+"""
+Record topics into a rosbag2 bag (the neck environment's `ros2 bag record`).
+
+Messages are taken from the wire as serialized CDR bytes (raw subscriptions) and written
+unchanged. SIGINT and SIGTERM do not kill the node at once: it stops taking new work, drains
+every message already delivered to it, closes the bag (so it stays readable) and prints the
+per-topic counts as one line `recorder: recorded {...}` for tests and reports.
+"""
+
+import importlib
+import json
+import signal
+import time
+
+from neck_bringup.bag_tools import BagWriter
+from rcl_interfaces.msg import ParameterDescriptor
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+DRAIN_IDLE_S = 0.3
+
+
+def message_class(type_name):
+    """Return the Python class of 'pkg/msg/Type' (also accepts 'pkg/Type')."""
+    parts = type_name.split('/')
+    if len(parts) == 2:
+        parts = [parts[0], 'msg', parts[1]]
+    if len(parts) != 3:
+        raise ValueError(f'bad message type name {type_name!r}')
+    module = importlib.import_module(f'{parts[0]}.{parts[1]}')
+    return getattr(module, parts[2]), '/'.join(parts)
+
+
+class Recorder(Node):
+    """Subscribe to the configured topics (or all) and write every message to a bag."""
+
+    def __init__(self):
+        """Declare parameters, open the bag and subscribe."""
+        super().__init__('recorder')
+        self.declare_parameter('output', 'bags/recording', ParameterDescriptor(
+            description='bag folder to create (must not exist)', read_only=True))
+        self.declare_parameter('storage', 'sqlite3', ParameterDescriptor(
+            description='rosbag2 storage: sqlite3 or mcap', read_only=True))
+        self.declare_parameter('topics', [''], ParameterDescriptor(
+            description='topics to record as "name:pkg/msg/Type"; empty: every topic seen',
+            read_only=True))
+        self.declare_parameter('discovery_period', 0.5, ParameterDescriptor(
+            description='[s] how often to look for new topics when recording all',
+            read_only=True))
+        output = self.get_parameter('output').value
+        storage = self.get_parameter('storage').value
+        self.bag = BagWriter(output, storage=storage)
+        self.get_logger().info(f'recording into {output} ({storage})')
+        self._recorded_topics = {}
+        topics = [t for t in self.get_parameter('topics').value if t]
+        for entry in topics:
+            name, _, type_name = entry.partition(':')
+            self._subscribe(name, type_name)
+        self._discovery = None
+        if not topics:
+            self._discovery = self.create_timer(
+                self.get_parameter('discovery_period').value, self._discover)
+            self._discover()
+
+    def _subscribe(self, topic, type_name, best_effort=False):
+        cls, full_name = message_class(type_name)
+        self.bag.add_topic(topic, full_name)
+        # Reliable + keep-all: a full reader queue throttles the writer instead of dropping
+        # samples, so a recording loses nothing that a reliable publisher sent.
+        if best_effort:
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                             reliability=ReliabilityPolicy.BEST_EFFORT)
+        else:
+            qos = QoSProfile(history=HistoryPolicy.KEEP_ALL,
+                             reliability=ReliabilityPolicy.RELIABLE)
+        self._recorded_topics[topic] = self.create_subscription(
+            cls, topic, lambda data, t=topic: self._on_message(t, data), qos, raw=True)
+
+    def _discover(self):
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._recorded_topics or topic in ('/rosout', '/parameter_events'):
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            best_effort = any(p.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+                              for p in publishers)
+            try:
+                self._subscribe(topic, types[0], best_effort)
+                self.get_logger().info(f'recording {topic} [{types[0]}]')
+            except (ImportError, AttributeError, ValueError) as error:
+                self.get_logger().warning(f'cannot record {topic}: {error}')
+
+    def _on_message(self, topic, data):
+        self.bag.write_serialized(topic, data, time.time_ns())
+
+    def close(self):
+        """Close the bag and return the per-topic counts."""
+        self.bag.close()
+        return dict(self.bag.counts)
+
+
+def main(args=None):
+    """Run the recorder until SIGINT/SIGTERM, then drain, close the bag and report."""
+    stop = []
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, lambda *_: stop.append(1))
+    signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
+    node = None
+    try:
+        node = Recorder()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop:
+            executor.spin_once(timeout_sec=0.1)
+        # Drain: deliver everything that reached this process before the stop.
+        idle_since = time.monotonic()
+        before = sum(node.bag.counts.values())
+        while time.monotonic() - idle_since < DRAIN_IDLE_S:
+            executor.spin_once(timeout_sec=0.02)
+            now = sum(node.bag.counts.values())
+            if now != before:
+                before, idle_since = now, time.monotonic()
+        counts = node.close()
+        print('recorder: recorded ' + json.dumps(counts, sort_keys=True), flush=True)
+    except Exception as error:  # report and exit non-zero; the bag is closed if it was open
+        print(f'recorder: error: {error}', flush=True)
+        if node is not None:
+            node.close()
+        raise SystemExit(1)
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

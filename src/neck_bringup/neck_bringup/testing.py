@@ -1,0 +1,174 @@
+"""
+Test harness: start nodes as subprocesses in a DDS domain of their own, wait on events.
+
+Used by the system tests in tests/ and by package tests. Every process started here gets
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and the harness' ROS_DOMAIN_ID; waiting is done on
+events (an output line seen, a message received), each with a timeout, never by sleeping.
+"""
+
+import itertools
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+_domain_counter = itertools.count()
+
+
+def unique_domain_id():
+    """Return a ROS domain id (1..200) that differs between concurrent test processes."""
+    return 1 + (os.getpid() * 7 + next(_domain_counter) * 13) % 200
+
+
+def ros_environment(domain_id, extra=None):
+    """Return os.environ plus the DDS-confinement settings for `domain_id`."""
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(domain_id)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env['PYTHONUNBUFFERED'] = '1'
+    env.update(extra or {})
+    return env
+
+
+class ManagedProcess:
+    """A subprocess whose output lines are collected and can be waited for."""
+
+    def __init__(self, argv, env, name='process'):
+        """Start `argv` with `env` in a new process group."""
+        self.name = name
+        self.lines = []
+        self._cond = threading.Condition()
+        self.process = subprocess.Popen(
+            argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL, text=True, errors='replace', bufsize=1,
+            start_new_session=True)
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self):
+        for line in self.process.stdout:
+            with self._cond:
+                self.lines.append(line.rstrip('\n'))
+                self._cond.notify_all()
+        with self._cond:
+            self._cond.notify_all()
+
+    @property
+    def output(self):
+        """Return everything printed so far."""
+        with self._cond:
+            return '\n'.join(self.lines)
+
+    def wait_for_line(self, pattern, timeout=30.0):
+        """Block until a line matches regex `pattern`; return the match or raise TimeoutError."""
+        regex = re.compile(pattern)
+        deadline = time.monotonic() + timeout
+        checked = 0
+        with self._cond:
+            while True:
+                for line in self.lines[checked:]:
+                    match = regex.search(line)
+                    if match:
+                        return match
+                checked = len(self.lines)
+                remaining = deadline - time.monotonic()
+                if remaining <= 0 or (self.process.poll() is not None
+                                      and not self._reader.is_alive()):
+                    raise TimeoutError(f'{self.name}: no line matching {pattern!r} '
+                                       f'within {timeout} s; output:\n' + self.output)
+                self._cond.wait(min(remaining, 0.5))
+
+    def stop(self, signum=signal.SIGINT, timeout=30.0):
+        """Send `signum` to the process group and return the exit code."""
+        if self.process.poll() is None:
+            try:
+                os.killpg(self.process.pid, signum)
+            except ProcessLookupError:
+                pass
+        try:
+            code = self.process.wait(timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.process.pid, signal.SIGKILL)
+            code = self.process.wait(5)
+        self._reader.join(timeout=5)
+        return code
+
+    def signal_only_leader(self, signum):
+        """Send `signum` to the process itself (as a terminal or supervisor would)."""
+        self.process.send_signal(signum)
+
+
+def start_runner(arguments, domain_id, name='runner', extra_env=None):
+    """Start `python -m neck_bringup.runner ARGUMENTS` in `domain_id`."""
+    argv = [sys.executable, '-m', 'neck_bringup.runner', *arguments]
+    return ManagedProcess(argv, ros_environment(domain_id, extra_env), name)
+
+
+class TopicProbe:
+    """
+    An rclpy node in the test process, in its own context and domain.
+
+    Subscribes and publishes on behalf of a test; `wait_for(topic, count)` blocks on an event
+    until `count` messages arrived.
+    """
+
+    def __init__(self, domain_id):
+        """Create the context, node and a background executor."""
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        self._rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node('test_probe', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.received = {}
+        self._cond = threading.Condition()
+        self._spin = threading.Thread(target=self._spin_loop, daemon=True)
+        self._running = True
+        self._spin.start()
+
+    def _spin_loop(self):
+        while self._running and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def subscribe(self, topic, msg_type, qos=10):
+        """Collect every message of `topic` into self.received[topic]."""
+        self.received.setdefault(topic, [])
+
+        def callback(msg):
+            with self._cond:
+                self.received[topic].append(msg)
+                self._cond.notify_all()
+        return self.node.create_subscription(msg_type, topic, callback, qos)
+
+    def wait_for(self, topic, count=1, timeout=30.0):
+        """Block until `count` messages of `topic` arrived; return them or raise TimeoutError."""
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while len(self.received.get(topic, [])) < count:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    raise TimeoutError(f'{topic}: {len(self.received.get(topic, []))} of '
+                                       f'{count} messages within {timeout} s')
+                self._cond.wait(min(remaining, 0.5))
+            return list(self.received[topic])
+
+    def wait_for_subscribers(self, publisher, count=1, timeout=30.0):
+        """Block until `publisher` has `count` matched subscriptions (discovery event)."""
+        deadline = time.monotonic() + timeout
+        while publisher.get_subscription_count() < count:
+            if time.monotonic() > deadline:
+                raise TimeoutError(f'{publisher.topic_name}: no subscriber within {timeout} s')
+            time.sleep(0.02)
+
+    def close(self):
+        """Stop spinning and shut the context down."""
+        self._running = False
+        self._spin.join(timeout=5)
+        self.node.destroy_node()
+        self._rclpy.try_shutdown(context=self.context)

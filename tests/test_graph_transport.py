@@ -1,0 +1,83 @@
+"""Two processes started by the runner exchange neck_msgs/MuscleActivations with 258 entries."""
+
+import pathlib
+import signal
+
+from neck_bringup.testing import start_runner
+from neck_msgs.msg import MuscleActivations
+import pytest
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+
+
+GRAPH = str(REPO / 'config' / 'demo_graph.yaml')
+
+
+@pytest.mark.parametrize('stop_signal', [signal.SIGINT, signal.SIGTERM])
+def test_talker_listener_exchange_and_clean_stop(domain_id, probe, processes, stop_signal):
+    """The listener accepts 258-segment messages; the runner stops both nodes, exit 0."""
+    probe.subscribe('/neck/muscle_activations', MuscleActivations)
+    runner = start_runner(['graph', GRAPH], domain_id)
+    processes.append(runner)
+    messages = probe.wait_for('/neck/muscle_activations', count=5)
+    assert all(len(m.name) == 258 == len(m.activation) == len(m.force) for m in messages)
+    runner.wait_for_line(r'\[listener\].*accepted 1 messages \(258 segments each\)')
+    runner.signal_only_leader(stop_signal)
+    code = runner.process.wait(60)
+    runner.stop()
+    output = runner.output
+    assert code == 0, output
+    assert 'talker exited with code 0' in output, output
+    assert 'listener exited with code 0' in output, output
+    assert 'demo_listener: accepted' in output and ' refused 0' in output, output
+
+
+def test_bad_messages_are_refused_with_reason(domain_id, processes):
+    """NaN and mismatched array lengths are logged and dropped by the receiving code path."""
+    bad = start_runner(['graph', str(REPO / 'tests' / 'data' / 'demo_bad_graph.yaml')],
+                       domain_id)
+    processes.append(bad)
+    bad.wait_for_line(r'refused MuscleActivations: activation: non-finite value nan at index 3')
+    bad.wait_for_line(r'refused MuscleActivations: array lengths differ: 258 names, 257 forces')
+    bad.wait_for_line(r'\[listener\].*accepted 1 messages')
+    assert bad.stop() == 0, bad.output
+
+
+def test_runner_unknown_node_and_missing_config(domain_id):
+    """The runner exits 2 with a clear message for an unknown node or a missing file."""
+    unknown = start_runner(['node', 'neck_bringup', 'no_such_node'], domain_id)
+    assert unknown.process.wait(60) == 2
+    unknown.stop()
+    assert "no executable 'no_such_node' in package 'neck_bringup'" in unknown.output
+    missing_pkg = start_runner(['node', 'no_such_package', 'x'], domain_id)
+    assert missing_pkg.process.wait(60) == 2
+    missing_pkg.stop()
+    assert "package 'no_such_package' not found" in missing_pkg.output
+    missing = start_runner(['graph', str(REPO / 'config' / 'does_not_exist.yaml')], domain_id)
+    assert missing.process.wait(60) == 2
+    missing.stop()
+    assert 'graph file not found' in missing.output
+    params = start_runner(['node', 'neck_bringup', 'demo_talker', '--params', 'nope.yaml'],
+                          domain_id)
+    assert params.process.wait(60) == 2
+    params.stop()
+    assert 'parameter file not found' in params.output
+
+
+def test_runner_reports_a_node_that_died(domain_id, tmp_path, processes):
+    """A required node that dies ends the graph; the runner names it and exits 1."""
+    graph = tmp_path / 'graph.yaml'
+    params = tmp_path / 'params.yaml'
+    # A negative rate makes the talker raise at start-up: a real crash, not a simulated one.
+    params.write_text('talker:\n  ros__parameters:\n    rate: -1.0\n')
+    graph.write_text('nodes:\n'
+                     '  - {name: talker, package: neck_bringup, executable: demo_talker,\n'
+                     '     parameters: [params.yaml]}\n'
+                     '  - {name: listener, package: neck_bringup, executable: demo_listener}\n')
+    runner = start_runner(['graph', str(graph)], domain_id)
+    processes.append(runner)
+    assert runner.process.wait(60) == 1
+    runner.stop()
+    assert "node 'talker' died unexpectedly" in runner.output
+    assert 'failed node(s): talker' in runner.output
+    assert 'listener exited with code 0' in runner.output
