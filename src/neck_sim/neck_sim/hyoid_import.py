@@ -147,8 +147,8 @@ def write_tables(model, output_dir):
     with open(output_dir / 'hyoid_bodies.csv', 'w', newline='') as handle:
         handle.write(f'# {CREDIT}\n# Frame: T1 centre origin, x anterior, y left, z superior; '
                      'm, kg. origin: body frame origin (joint with the body below) in T1; '
-                     'com: HYOID mass centre in the body frame; hyoid_origin: origin of the HYOID body '
-                     '(its mesh frame) in T1. HYOID inertias are not kept '
+                     'com: HYOID mass centre in the body frame; hyoid_origin: origin of the '
+                     'HYOID body (its mesh frame) in T1. HYOID inertias are not kept '
                      '(placeholders violating the triangle inequality).\n')
         writer = csv.writer(handle)
         writer.writerow(['body', 'hyoid_body', 'mass_kg', 'origin_x', 'origin_y', 'origin_z',
@@ -158,10 +158,11 @@ def write_tables(model, output_dir):
             data = model.bodies[hyoid_name]
             com_project = to_project(model.origin_hyoid[hyoid_name] + data['com'])
             local = com_project - origins[body]
+            hyoid_origin = to_project(model.origin_hyoid[hyoid_name])
             writer.writerow([body, hyoid_name, f'{data["mass"]:.6g}',
                              *[f'{v:.6f}' for v in origins[body]],
                              *[f'{v:.6f}' for v in local],
-                             *[f'{v:.6f}' for v in to_project(model.origin_hyoid[hyoid_name])]])
+                             *[f'{v:.6f}' for v in hyoid_origin]])
     with open(output_dir / 'hyoid_muscle_points.csv', 'w', newline='') as handle:
         handle.write(f'# {CREDIT}\n# One row per HYOID path point, in the project frame relative '
                      'to the origin of the project body it is fixed to (m). Forces in N, '

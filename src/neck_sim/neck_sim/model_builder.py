@@ -20,11 +20,11 @@ import pathlib
 import struct
 import xml.etree.ElementTree as ElementTree
 
+from neck_sim.hyoid_import import HYOID_TO_PROJECT
 import numpy as np
 
-from neck_sim.hyoid_import import HYOID_TO_PROJECT
-
 DATA_DIR = pathlib.Path(__file__).resolve().parent / 'data'
+MESH_DIR = DATA_DIR / 'meshes'
 CHAIN = ['T1', 'C7', 'C6', 'C5', 'C4', 'C3', 'C2', 'C1', 'skull']
 JOINT_NAMES = {child: f'{parent}_{child}' for parent, child in zip(CHAIN, CHAIN[1:])}
 AXES = (('tx', 'slide', '1 0 0'), ('ty', 'slide', '0 1 0'), ('tz', 'slide', '0 0 1'),
@@ -84,10 +84,14 @@ def box_inertia(mass, extent):
 class NeckModelData:
     """The tables the builder needs, loaded and checked."""
 
-    def __init__(self, data_dir=DATA_DIR, mesh_dir=None):
+    def __init__(self, data_dir=DATA_DIR, mesh_dir=MESH_DIR):
         """Load hyoid_bodies.csv; `mesh_dir` holds the HYOID STL meshes (display, extents)."""
         self.data_dir = pathlib.Path(data_dir)
-        self.mesh_dir = pathlib.Path(mesh_dir) if mesh_dir else None
+        self.mesh_dir = pathlib.Path(mesh_dir)
+        for meshes in MESHES.values():
+            for mesh in meshes:
+                if not (self.mesh_dir / f'{mesh}.stl').is_file():
+                    raise ModelDataError(f'mesh file not found: {self.mesh_dir / mesh}.stl')
         rows = read_table(self.data_dir / 'hyoid_bodies.csv',
                           ['body', 'hyoid_body', 'mass_kg', 'origin_x', 'origin_y', 'origin_z',
                            'com_x', 'com_y', 'com_z', 'hyoid_origin_x', 'hyoid_origin_y',
@@ -137,7 +141,7 @@ def build_mjcf(data, muscles, timestep=5e-4, include_meshes=True):
     """
     root = ElementTree.Element('mujoco', model='neck')
     ElementTree.SubElement(root, 'compiler', angle='radian', autolimits='true',
-                           meshdir=str(data.mesh_dir) if data.mesh_dir else '.')
+                           meshdir=str(data.mesh_dir))
     ElementTree.SubElement(root, 'option', timestep=f'{timestep:g}', gravity='0 0 -9.81',
                            integrator='implicitfast')
     default = ElementTree.SubElement(root, 'default')
@@ -152,7 +156,7 @@ def build_mjcf(data, muscles, timestep=5e-4, include_meshes=True):
     bone = ElementTree.SubElement(default, 'default', {'class': 'bone'})
     ElementTree.SubElement(bone, 'geom', type='mesh', contype='0', conaffinity='0',
                            rgba='0.9 0.87 0.78 1', group='1', mass='0')
-    if include_meshes and data.mesh_dir:
+    if include_meshes:
         asset = ElementTree.SubElement(root, 'asset')
         for body in CHAIN:
             for mesh in MESHES[body]:
@@ -170,10 +174,7 @@ def build_mjcf(data, muscles, timestep=5e-4, include_meshes=True):
         element = ElementTree.SubElement(parent_element, 'body', name=body,
                                          pos=_fmt(origin - parent_origin))
         mass, com = data.mass_properties(body)
-        if data.mesh_dir:
-            inertia = box_inertia(mass, data.mesh_extent(body))
-        else:
-            inertia = box_inertia(mass, np.full(3, 0.05))
+        inertia = box_inertia(mass, data.mesh_extent(body))
         ElementTree.SubElement(element, 'inertial', pos=_fmt(com), mass=f'{mass:.6g}',
                                diaginertia=_fmt(inertia))
         if body in JOINT_NAMES:
@@ -182,7 +183,7 @@ def build_mjcf(data, muscles, timestep=5e-4, include_meshes=True):
                                        axis=axis, pos='0 0 0',
                                        **{'class': 'translation' if suffix[0] == 't'
                                           else 'rotation'})
-        if include_meshes and data.mesh_dir:
+        if include_meshes:
             for mesh in MESHES[body]:
                 hyoid_origin = _hyoid_body_origin(data, body, mesh)
                 ElementTree.SubElement(element, 'geom', name=f'geom_{mesh}', mesh=f'mesh_{mesh}',
@@ -240,13 +241,3 @@ def hyoid_right_muscles(data_dir=DATA_DIR):
         muscles.append((f'{name.lower()}_r', points))
         muscles.append((f'{name.lower()}_l', [(b, mirror_point(p)) for b, p in points]))
     return muscles
-
-
-def default_mesh_dir():
-    """Return the HYOID mesh folder of the shared data next to the repository, if present."""
-    here = pathlib.Path(__file__).resolve()
-    for parent in here.parents:
-        candidate = parent.parent / 'shared' / 'data' / 'hyoid' / 'geometry'
-        if candidate.is_dir():
-            return candidate
-    return None

@@ -9,9 +9,9 @@ import pytest
 @pytest.fixture(scope='module')
 def compiled():
     """Compile the skeleton with HYOID's muscles (right side mirrored to the left)."""
-    data = model_builder.NeckModelData(mesh_dir=model_builder.default_mesh_dir())
+    data = model_builder.NeckModelData()
     muscles = model_builder.hyoid_right_muscles()
-    xml = model_builder.build_mjcf(data, muscles, include_meshes=data.mesh_dir is not None)
+    xml = model_builder.build_mjcf(data, muscles, include_meshes=True)
     model = mujoco.MjModel.from_xml_string(xml)
     return model, mujoco.MjData(model), xml, muscles
 
@@ -28,8 +28,8 @@ def test_counts_read_from_the_compiled_model(compiled):
 def test_builder_is_deterministic(compiled):
     """Two builds from the same tables give the same bytes."""
     _, _, xml, muscles = compiled
-    data = model_builder.NeckModelData(mesh_dir=model_builder.default_mesh_dir())
-    again = model_builder.build_mjcf(data, muscles, include_meshes=data.mesh_dir is not None)
+    data = model_builder.NeckModelData()
+    again = model_builder.build_mjcf(data, muscles, include_meshes=True)
     assert again == xml
 
 
