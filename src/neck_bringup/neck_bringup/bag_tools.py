@@ -13,8 +13,7 @@ import pathlib
 
 import numpy as np
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
-from rosbags.typesys import get_types_from_msg, Stores
-from rosbags.typesys import get_typestore
+from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 
 INTERFACE_PACKAGE = 'neck_msgs'
 STORAGE_PLUGINS = {'sqlite3': StoragePlugin.SQLITE3, 'mcap': StoragePlugin.MCAP}

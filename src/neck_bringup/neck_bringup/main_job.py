@@ -10,7 +10,6 @@ import argparse
 import datetime
 import os
 import pathlib
-import signal
 import sys
 
 from neck_bringup import bag_tools
@@ -38,10 +37,8 @@ def main(argv=None):
     except RunnerError as error:
         print(f'main_job: error: {error}', file=sys.stderr)
         return 2
-    signal.signal(signal.SIGINT, runner.request_stop)
-    signal.signal(signal.SIGTERM, runner.request_stop)
     print(f'main_job: running {args.graph} for {args.duration:g} s, recording {bag}')
-    code = runner.run(duration=args.duration)
+    code = runner.run_until_signal(duration=args.duration)
     if code != 0:
         print(f'main_job: graph ended with exit code {code}', file=sys.stderr)
         return code

@@ -237,6 +237,12 @@ class GraphRunner:
         if self._stop_signal is None:
             self._stop_signal = signum
 
+    def run_until_signal(self, duration=None):
+        """Route SIGINT/SIGTERM of this process to the graph, then run it (see run)."""
+        signal.signal(signal.SIGINT, self.request_stop)
+        signal.signal(signal.SIGTERM, self.request_stop)
+        return self.run(duration=duration)
+
     def run(self, duration=None):
         """Start all nodes and supervise them; return the runner's exit code."""
         domain = os.environ.get('ROS_DOMAIN_ID', '42')
@@ -359,9 +365,7 @@ def main(argv=None):
     except RunnerError as error:
         print(f'runner: error: {error}', file=sys.stderr)
         return 2
-    signal.signal(signal.SIGINT, runner.request_stop)
-    signal.signal(signal.SIGTERM, runner.request_stop)
-    return runner.run(duration=args.duration)
+    return runner.run_until_signal(duration=args.duration)
 
 
 if __name__ == '__main__':

@@ -20,6 +20,7 @@ import pathlib
 import struct
 import xml.etree.ElementTree as ElementTree
 
+import mujoco
 from neck_sim.hyoid_import import HYOID_TO_PROJECT
 import numpy as np
 
@@ -128,6 +129,13 @@ class NeckModelData:
         return stacked.max(axis=0) - stacked.min(axis=0)
 
 
+def _hyoid_quaternion():
+    """Return the quaternion (w x y z) of HYOID_TO_PROJECT, the rotation of the mesh frames."""
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, HYOID_TO_PROJECT.flatten())
+    return quat
+
+
 def _fmt(values):
     return ' '.join(f'{v:.6g}' for v in values)
 
@@ -187,7 +195,7 @@ def build_mjcf(data, muscles, timestep=5e-4, include_meshes=True):
             for mesh in MESHES[body]:
                 hyoid_origin = _hyoid_body_origin(data, body, mesh)
                 ElementTree.SubElement(element, 'geom', name=f'geom_{mesh}', mesh=f'mesh_{mesh}',
-                                       pos=_fmt(hyoid_origin), quat=_HYOID_QUAT,
+                                       pos=_fmt(hyoid_origin), quat=_fmt(_hyoid_quaternion()),
                                        **{'class': 'bone'})
         for site_name, point in sites_by_body[body]:
             ElementTree.SubElement(element, 'site', name=site_name, pos=_fmt(point),
@@ -201,10 +209,6 @@ def build_mjcf(data, muscles, timestep=5e-4, include_meshes=True):
             ElementTree.SubElement(spatial, 'site', site=f'{name}_p{index}')
     ElementTree.indent(root)
     return ElementTree.tostring(root, encoding='unicode') + '\n'
-
-
-# Quaternion (w x y z) of the rotation HYOID axes -> project axes (90 deg about x).
-_HYOID_QUAT = '0.707107 0.707107 0 0'
 
 
 def _hyoid_body_origin(data, body, mesh):
