@@ -9,7 +9,8 @@ setup(
     version='0.1.0',
     packages=find_packages(exclude=['test']),
     package_data={package_name: ['data/*.csv', 'data/*.yaml', 'data/*.md', 'data/HYOID_LICENSE',
-                                 'data/meshes/*.stl']},
+                                 'data/meshes/*.stl', 'data/validation/*.csv',
+                                 'data/validation/*.md']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

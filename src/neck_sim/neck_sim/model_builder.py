@@ -85,14 +85,10 @@ def box_inertia(mass, extent):
 class NeckModelData:
     """The tables the builder needs, loaded and checked."""
 
-    def __init__(self, data_dir=DATA_DIR, mesh_dir=MESH_DIR):
-        """Load hyoid_bodies.csv; `mesh_dir` holds the HYOID STL meshes (display, extents)."""
+    def __init__(self, data_dir=DATA_DIR, mesh_dir=None):
+        """Load hyoid_bodies.csv; `mesh_dir` (default data_dir/meshes) holds the STL meshes."""
         self.data_dir = pathlib.Path(data_dir)
-        self.mesh_dir = pathlib.Path(mesh_dir)
-        for meshes in MESHES.values():
-            for mesh in meshes:
-                if not (self.mesh_dir / f'{mesh}.stl').is_file():
-                    raise ModelDataError(f'mesh file not found: {self.mesh_dir / mesh}.stl')
+        self.mesh_dir = pathlib.Path(mesh_dir) if mesh_dir else self.data_dir / 'meshes'
         rows = read_table(self.data_dir / 'hyoid_bodies.csv',
                           ['body', 'hyoid_body', 'mass_kg', 'origin_x', 'origin_y', 'origin_z',
                            'com_x', 'com_y', 'com_z', 'hyoid_origin_x', 'hyoid_origin_y',
@@ -113,6 +109,10 @@ class NeckModelData:
         for body in CHAIN:
             if body not in self.bodies:
                 raise ModelDataError(f'hyoid_bodies.csv: body {body} missing')
+        for meshes in MESHES.values():
+            for mesh in meshes:
+                if not (self.mesh_dir / f'{mesh}.stl').is_file():
+                    raise ModelDataError(f'mesh file not found: {self.mesh_dir / mesh}.stl')
 
     def mass_properties(self, body):
         """Return (mass [kg], com in body frame [m]) of a project body (merged parts)."""
@@ -140,27 +140,32 @@ def _fmt(values):
     return ' '.join(f'{v:.6g}' for v in values)
 
 
-def build_mjcf(data, muscles, timestep=5e-4, include_meshes=True):
+def build_mjcf(data, tables, timestep=5e-4, integrator='implicitfast', include_meshes=True):
     """
     Return the MJCF text of the neck.
 
-    data: NeckModelData; muscles: list of (name, [(body, point [m] in body frame), ...]);
-    timestep [s]. Every element is named; defaults classes set joint damping and visuals.
+    data: NeckModelData (bodies, meshes); tables: ModelTables (muscle segments, ligaments,
+    facets), each element a spatial tendon through sites fixed to the bodies; timestep [s].
+    Every element is named; defaults classes set joint damping and visuals. The skull has a
+    weld to the world ('head_fixture', anchored at the head COG), off unless the isometric
+    mode switches it on.
     """
     root = ElementTree.Element('mujoco', model='neck')
     ElementTree.SubElement(root, 'compiler', angle='radian', autolimits='true',
                            meshdir=str(data.mesh_dir))
     ElementTree.SubElement(root, 'option', timestep=f'{timestep:g}', gravity='0 0 -9.81',
-                           integrator='implicitfast')
+                           integrator=integrator)
     default = ElementTree.SubElement(root, 'default')
     for cls, attrib in (('translation', {'type': 'slide', 'damping': '1000'}),
                         ('rotation', {'type': 'hinge', 'damping': '1.5'})):
         sub = ElementTree.SubElement(default, 'default', {'class': cls})
         ElementTree.SubElement(sub, 'joint', attrib)
-    muscle_default = ElementTree.SubElement(default, 'default', {'class': 'muscle_path'})
-    ElementTree.SubElement(muscle_default, 'site', size='0.001', rgba='0.8 0.2 0.2 1',
-                           group='3')
-    ElementTree.SubElement(muscle_default, 'tendon', width='0.0008', rgba='0.8 0.2 0.2 1')
+    for cls, rgba, width in (('muscle_path', '0.8 0.2 0.2 1', '0.0008'),
+                             ('ligament', '0.9 0.9 0.5 1', '0.0006'),
+                             ('facet', '0.3 0.5 0.9 1', '0.0006')):
+        sub = ElementTree.SubElement(default, 'default', {'class': cls})
+        ElementTree.SubElement(sub, 'site', size='0.001', rgba=rgba, group='3')
+        ElementTree.SubElement(sub, 'tendon', width=width, rgba=rgba)
     bone = ElementTree.SubElement(default, 'default', {'class': 'bone'})
     ElementTree.SubElement(bone, 'geom', type='mesh', contype='0', conaffinity='0',
                            rgba='0.9 0.87 0.78 1', group='1', mass='0')
@@ -170,12 +175,13 @@ def build_mjcf(data, muscles, timestep=5e-4, include_meshes=True):
             for mesh in MESHES[body]:
                 ElementTree.SubElement(asset, 'mesh', name=f'mesh_{mesh}', file=f'{mesh}.stl')
     world = ElementTree.SubElement(root, 'worldbody')
+    elements = tables.tendon_elements()
     sites_by_body = {body: [] for body in CHAIN}
-    for name, points in muscles:
+    for name, points, cls in elements:
         for index, (body, point) in enumerate(points):
             if body not in sites_by_body:
-                raise ModelDataError(f'muscle {name}: point {index} on unknown body {body!r}')
-            sites_by_body[body].append((f'{name}_p{index}', point))
+                raise ModelDataError(f'{name}: point {index} on unknown body {body!r}')
+            sites_by_body[body].append((f'{name}_p{index}', point, cls))
     parent_element, parent_origin = world, np.zeros(3)
     for body in CHAIN:
         origin = data.bodies[body]['origin']
@@ -197,16 +203,22 @@ def build_mjcf(data, muscles, timestep=5e-4, include_meshes=True):
                 ElementTree.SubElement(element, 'geom', name=f'geom_{mesh}', mesh=f'mesh_{mesh}',
                                        pos=_fmt(hyoid_origin), quat=_fmt(_hyoid_quaternion()),
                                        **{'class': 'bone'})
-        for site_name, point in sites_by_body[body]:
+        if body == 'skull':
+            ElementTree.SubElement(element, 'site', name='head_cog', pos=_fmt(com), size='0.004',
+                                   rgba='0.1 0.8 0.1 1', group='2')
+        for site_name, point, cls in sites_by_body[body]:
             ElementTree.SubElement(element, 'site', name=site_name, pos=_fmt(point),
-                                   **{'class': 'muscle_path'})
+                                   **{'class': cls})
         parent_element, parent_origin = element, origin
     tendon = ElementTree.SubElement(root, 'tendon')
-    for name, points in muscles:
-        spatial = ElementTree.SubElement(tendon, 'spatial', name=name,
-                                         **{'class': 'muscle_path'})
+    for name, points, cls in elements:
+        spatial = ElementTree.SubElement(tendon, 'spatial', name=name, **{'class': cls})
         for index in range(len(points)):
             ElementTree.SubElement(spatial, 'site', site=f'{name}_p{index}')
+    _, head_com = data.mass_properties('skull')
+    equality = ElementTree.SubElement(root, 'equality')
+    ElementTree.SubElement(equality, 'weld', name='head_fixture', body1='skull',
+                           anchor=_fmt(head_com), active='false')
     ElementTree.indent(root)
     return ElementTree.tostring(root, encoding='unicode') + '\n'
 
@@ -223,25 +235,3 @@ def _hyoid_body_origin(data, body, mesh):
 def mirror_point(point):
     """Mirror a point [m] in the mid-sagittal plane (y = 0) of the T1 frame."""
     return np.array([point[0], -point[1], point[2]])
-
-
-def hyoid_right_muscles(data_dir=DATA_DIR):
-    """
-    Return HYOID's right-side muscles with their mirrored left twins.
-
-    Names get the suffix _r / _l; the left side is generated by mirroring the right (the
-    model is symmetric by construction). Returns a list of (name, [(body, point)]).
-    """
-    rows = read_table(pathlib.Path(data_dir) / 'hyoid_muscle_points.csv',
-                      ['muscle', 'point', 'body', 'x', 'y', 'z'])
-    paths = {}
-    for row in rows:
-        if row['muscle'].endswith('_L'):
-            continue
-        point = np.array([float(row[a]) for a in 'xyz'])
-        paths.setdefault(row['muscle'], []).append((row['body'], point))
-    muscles = []
-    for name, points in paths.items():
-        muscles.append((f'{name.lower()}_r', points))
-        muscles.append((f'{name.lower()}_l', [(b, mirror_point(p)) for b, p in points]))
-    return muscles

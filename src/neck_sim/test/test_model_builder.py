@@ -1,41 +1,60 @@
-"""The generated MJCF compiles without warnings; counts, symmetry and inertias are checked."""
+"""The generated model: counts, determinism, symmetry, inertias, tables and bad rows."""
+
+import pathlib
+import shutil
 
 import mujoco
-from neck_sim import model_builder
+from neck_sim import model_builder, segmentation
+from neck_sim.model_tables import ModelTables
+from neck_sim.simulation import ModelOptions, NeckModel
 import numpy as np
 import pytest
 
+# Mirror image of each DOF in the mid-sagittal plane: tx, ty, tz, rx, ry, rz.
+MIRROR_SIGN = np.tile([1.0, -1.0, 1.0, -1.0, 1.0, -1.0], 8)
+
 
 @pytest.fixture(scope='module')
-def compiled():
-    """Compile the skeleton with HYOID's muscles (right side mirrored to the left)."""
-    data = model_builder.NeckModelData()
-    muscles = model_builder.hyoid_right_muscles()
-    xml = model_builder.build_mjcf(data, muscles, include_meshes=True)
-    model = mujoco.MjModel.from_xml_string(xml)
-    return model, mujoco.MjData(model), xml, muscles
+def neck():
+    """Build the default model, with meshes, at its neutral posture."""
+    neck = NeckModel(ModelOptions(include_meshes=True))
+    data = mujoco.MjData(neck.model)
+    mujoco.mj_forward(neck.model, data)
+    return neck, data
 
 
-def test_counts_read_from_the_compiled_model(compiled):
-    """9 bodies besides the world, 8 joints x 6 DOF = 48, one tendon per muscle path."""
-    model, _, _, muscles = compiled
+def test_counts_read_from_the_compiled_model(neck):
+    """9 bodies besides the world, nv = 48, 258 muscle tendons (129 per side)."""
+    neck, _ = neck
+    model = neck.model
     assert model.nbody == 10
     assert model.nv == 48
     assert model.njnt == 48
-    assert model.ntendon == len(muscles)
+    names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_TENDON, i)
+             for i in range(model.ntendon)]
+    muscle_tendons = [n for n, t in zip(names, model.tendon_group)
+                      if n in set(neck.muscle_names)]
+    assert len(muscle_tendons) == 258
+    assert sum(n.endswith('_r') for n in muscle_tendons) == 129
+    assert sum(n.endswith('_l') for n in muscle_tendons) == 129
+    assert len({m.muscle for m in neck.tables.muscles}) == 34
 
 
-def test_builder_is_deterministic(compiled):
+def test_builder_is_deterministic(neck):
     """Two builds from the same tables give the same bytes."""
-    _, _, xml, muscles = compiled
-    data = model_builder.NeckModelData()
-    again = model_builder.build_mjcf(data, muscles, include_meshes=True)
-    assert again == xml
+    neck, _ = neck
+    again = NeckModel(ModelOptions(include_meshes=True))
+    assert again.xml == neck.xml
 
 
-def test_inertias_are_physically_valid(compiled):
+def test_generated_tables_are_current():
+    """The shipped anatomy tables equal what neck_sim.segmentation writes now."""
+    assert segmentation.main(['--check']) == 0
+
+
+def test_inertias_are_physically_valid(neck):
     """Positive masses; principal moments positive and satisfying the triangle inequality."""
-    model, _, _, _ = compiled
+    model = neck[0].model
     for body in range(1, model.nbody):
         inertia = model.body_inertia[body]
         assert model.body_mass[body] > 0
@@ -44,38 +63,90 @@ def test_inertias_are_physically_valid(compiled):
         assert a + b >= c and a + c >= b and b + c >= a
 
 
-def test_left_right_symmetry_of_muscle_lengths(compiled):
-    """Every _r tendon has a mirrored _l twin of equal neutral length (to 1e-9 m)."""
-    model, data, _, _ = compiled
-    mujoco.mj_forward(model, data)
-    names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_TENDON, i)
-             for i in range(model.ntendon)]
-    lengths = dict(zip(names, data.ten_length))
-    for name, length in lengths.items():
-        if name.endswith('_r'):
-            assert abs(length - lengths[name[:-2] + '_l']) < 1e-9, name
+def test_left_right_symmetry_of_lengths_and_moment_arms(neck):
+    """Every _r muscle has a mirrored _l twin: equal length, mirrored moment arms (1e-9)."""
+    neck, data = neck
+    jacobian = neck.tendon_jacobian(data.ten_J)
+    index = {name: i for i, name in enumerate(neck.muscle_names)}
+    checked = 0
+    for name, i in index.items():
+        if not name.endswith('_r'):
+            continue
+        j = index[name[:-2] + '_l']
+        assert abs(data.ten_length[i] - data.ten_length[j]) < 1e-9, name
+        np.testing.assert_allclose(jacobian[j], MIRROR_SIGN * jacobian[i], atol=1e-9,
+                                   err_msg=name)
+        checked += 1
+    assert checked == 129
 
 
-def test_step_without_warnings(compiled):
-    """Stepping the unloaded skeleton raises no MuJoCo warning and stays finite."""
-    model, data, _, _ = compiled
-    mujoco.mj_resetData(model, data)
-    for _ in range(200):
-        mujoco.mj_step(model, data)
-    assert np.all(np.isfinite(data.qpos))
-    assert all(w.number == 0 for w in data.warning), [w.number for w in data.warning]
+def test_every_muscle_crosses_a_cervical_joint(neck):
+    """Each segment has a nonzero moment arm about at least one joint axis."""
+    neck, data = neck
+    arms = neck.tendon_jacobian(data.ten_J)[neck.muscle_slice]
+    assert np.all(np.abs(arms).max(axis=1) > 1e-4)
 
 
-def test_point_on_unknown_body_is_refused():
-    """A muscle point on a body the model lacks gives an error naming the muscle."""
-    data = model_builder.NeckModelData()
-    with pytest.raises(model_builder.ModelDataError, match='bogus_r: point 1 on unknown'):
-        model_builder.build_mjcf(data, [('bogus_r', [('T1', np.zeros(3)),
-                                                     ('C9', np.ones(3))])],
-                                 include_meshes=False)
+def test_upper_flexor_pcsa_enlarged_and_sources_named():
+    """The +60 % rule is applied where the spec says, and every row names its source."""
+    tables = ModelTables()
+    for segment in tables.muscles:
+        assert segment.source
+        if segment.muscle in segmentation.ENLARGED_MUSCLES:
+            assert '+60 %' in segment.source
+    sternal = next(m for m in tables.muscles if m.name == 'sternocleidomastoid_sternal_r')
+    assert sternal.pcsa == pytest.approx(186.165 / 70.0e4 * 1.6, rel=1e-5)
 
 
-def test_missing_table_is_refused(tmp_path):
-    """A data folder without the body table gives a clear error."""
+def _copy_data(tmp_path):
+    target = tmp_path / 'data'
+    shutil.copytree(model_builder.DATA_DIR, target)
+    return target
+
+
+def _edit(path, old, new):
+    text = pathlib.Path(path).read_text()
+    assert old in text
+    pathlib.Path(path).write_text(text.replace(old, new, 1))
+
+
+def test_missing_field_names_the_row(tmp_path):
+    """An empty PCSA cell is refused with the file, row number and segment."""
+    data = _copy_data(tmp_path)
+    table = data / 'muscle_segments.csv'
+    line = table.read_text().splitlines()[5]
+    fields = line.split(',')
+    fields[7] = ''
+    _edit(table, line, ','.join(fields))
+    with pytest.raises(model_builder.ModelDataError, match=r'row 3 \(.*\): missing'):
+        ModelTables(data)
+
+
+def test_point_on_unknown_body_names_the_row(tmp_path):
+    """A path point on a body the model lacks is refused, naming the row."""
+    data = _copy_data(tmp_path)
+    _edit(data / 'muscle_segments.csv', ',0,T1,', ',0,C9,')
+    with pytest.raises(model_builder.ModelDataError, match="unknown body 'C9'"):
+        ModelTables(data)
+
+
+def test_negative_pcsa_names_the_row(tmp_path):
+    """A negative PCSA is refused, naming the row."""
+    data = _copy_data(tmp_path)
+    table = data / 'muscle_segments.csv'
+    line = table.read_text().splitlines()[3]
+    fields = line.split(',')
+    fields[7] = '-' + fields[7]
+    _edit(table, line, ','.join(fields))
+    with pytest.raises(model_builder.ModelDataError, match='row 1 .*pcsa_m2 .* out of range'):
+        ModelTables(data)
+
+
+def test_missing_model_files_are_refused(tmp_path):
+    """A data folder without the tables, or without a mesh, gives a clear error."""
     with pytest.raises(model_builder.ModelDataError, match='model table not found'):
         model_builder.NeckModelData(data_dir=tmp_path)
+    data = _copy_data(tmp_path)
+    (data / 'meshes' / 'cerv4.stl').unlink()
+    with pytest.raises(model_builder.ModelDataError, match='mesh file not found'):
+        NeckModel(ModelOptions(data_dir=str(data)))

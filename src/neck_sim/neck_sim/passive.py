@@ -1,0 +1,192 @@
+"""
+The passive spine: intervertebral laws, ligaments and facet contact, vectorized.
+
+Every law here is a plain numpy function of joint coordinates or tendon lengths, evaluated for
+all elements at once each step (no loop per element).
+
+Intervertebral laws (one 6-DOF law per joint, coordinates of the child body relative to the
+parent: tx anterior, ty left, tz superior [m]; rx right lateral bending, ry flexion, rz left
+axial rotation [rad]):
+
+  * discs T1-C7 ... C3-C2, de Bruijn et al. 2016 Table 1: shear 62 N/mm anterior, 50 N/mm
+    posterior, 73 N/mm lateral [35]; tension 68 N/mm [73]; compression nonlinear from 822 to
+    2931 N/mm [9, 36], here a stiffness rising linearly with compression from 822 N/mm at
+    0 to 2931 N/mm at 1 mm, constant beyond (the shape is the project's choice: it passes
+    1490 N/mm at 0.32 mm, inside the 822-1490 N/mm working range the paper quotes);
+  * rotations: below 1 N m an exponential curve M = M1 (exp(b|th|) - 1) / (exp(b th1) - 1)
+    through the Panjabi et al. 2001 rotation at M1 = 1 N m (one side: half of the published
+    left+right or flexion+extension total, except C0-C1 and C1-C2 flexion/extension, which the
+    abstract gives per direction), continued linearly above 1 N m with slope K, which is
+    Table 1's 18.91 N m/rad (lateral bending) and 24.06 N m/rad (axial rotation) [35] and
+    3 M1/th1 for flexion-extension (stiffening law, [8] is not open); where the Table 1
+    slope is below the secant M1/th1 (exponential curve impossible) the slope is 1.05 M1/th1.
+    The curve's b follows from the slope K at th1 (C1 continuity);
+  * C2-C1 and C1-C0 have no disc. The spec gives them ligaments and facets only; this model
+    also gives them a lumped ligament-capsule law of the same form (Panjabi rotations, with
+    K = 2 M1/th1, and Table 1's shear and tension stiffness), because its ligament and facet
+    geometry is estimated, not measured (a stated deviation, see the model README);
+  * T1-C7 (not tested by Panjabi) takes the C6-C7 values.
+
+Ligaments (tension-only): strain e = L / L0 - 1 - slack relative to the neutral length L0;
+force k L0 e^2 / (2 e_t) in the toe region 0 < e < e_t, k L0 (e - e_t / 2) beyond.
+Facets (compression-only struts along the facet normal): penetration d = L0 - L - gap; force
+twice the disc compression law (de Bruijn et al. 2016: facet stiffness twice the disc's).
+"""
+
+import csv
+import dataclasses
+import pathlib
+
+import numpy as np
+
+DATA_DIR = pathlib.Path(__file__).resolve().parent / 'data'
+JOINTS = ['T1_C7', 'C7_C6', 'C6_C5', 'C5_C4', 'C4_C3', 'C3_C2', 'C2_C1', 'C1_C0']
+DISC_JOINTS = JOINTS[:6]
+# Panjabi level of each joint (T1-C7 takes C6-C7: not tested by Panjabi).
+PANJABI_LEVEL = {'T1_C7': 'C6-C7', 'C7_C6': 'C6-C7', 'C6_C5': 'C5-C6', 'C5_C4': 'C4-C5',
+                 'C4_C3': 'C3-C4', 'C3_C2': 'C2-C3', 'C2_C1': 'C1-C2', 'C1_C0': 'C0-C1'}
+SHEAR_ANTERIOR = 62.0e3  # [N/m] Table 1 [35]
+SHEAR_POSTERIOR = 50.0e3
+SHEAR_LATERAL = 73.0e3
+TENSION = 68.0e3  # [N/m] Table 1 [73]
+COMPRESSION_INITIAL = 822.0e3  # [N/m] Table 1 [9, 36]
+COMPRESSION_FINAL = 2931.0e3
+COMPRESSION_RANGE = 1.0e-3  # [m] over which the stiffness rises (project choice)
+LATERAL_BENDING_SLOPE = 18.91  # [N m/rad] Table 1 [35], above 1 N m
+AXIAL_ROTATION_SLOPE = 24.06  # [N m/rad] Table 1 [35], above 1 N m
+FLEXION_SLOPE_RATIO = 3.0  # K th1 / M1 for flexion-extension (project choice)
+UPPER_SLOPE_RATIO = 2.0  # K th1 / M1 for the lumped C2-C1 and C1-C0 laws (project choice)
+MIN_SLOPE_RATIO = 1.05
+REFERENCE_MOMENT = 1.0  # [N m]
+FACET_FACTOR = 2.0  # facet stiffness / disc compression stiffness (de Bruijn 2016)
+
+
+def compression_force(depth):
+    """Return the disc compressive force [N] (>= 0) at compression `depth` [m] (array)."""
+    depth = np.maximum(depth, 0.0)
+    k0, k1, d1 = COMPRESSION_INITIAL, COMPRESSION_FINAL, COMPRESSION_RANGE
+    inside = k0 * depth + 0.5 * (k1 - k0) * depth ** 2 / d1
+    beyond = k0 * d1 + 0.5 * (k1 - k0) * d1 + k1 * (depth - d1)
+    return np.where(depth <= d1, inside, beyond)
+
+
+def _exponent(ratio):
+    """Solve u e^u / (e^u - 1) = ratio (> 1) for u > 0 by Newton's method (array)."""
+    ratio = np.asarray(ratio, dtype=float)
+    u = 2.0 * (ratio - 1.0) + 1e-9
+    for _ in range(60):
+        e = np.exp(u)
+        g = u * e / (e - 1.0) - ratio
+        dg = (e * (e - 1.0 - u)) / (e - 1.0) ** 2
+        u = np.maximum(u - g / dg, 1e-9)
+    return u
+
+
+@dataclasses.dataclass
+class RotationLaw:
+    """Arrays (per rotational DOF) of the one-sided curves, positive and negative side."""
+
+    theta1: np.ndarray  # [rad] rotation at the reference moment, shape (n, 2): (+, -)
+    slope: np.ndarray  # [N m/rad] slope beyond theta1, shape (n, 2)
+
+    def __post_init__(self):
+        """Precompute the exponent b of each curve from C1 continuity at theta1."""
+        ratio = np.maximum(self.slope * self.theta1 / REFERENCE_MOMENT, MIN_SLOPE_RATIO)
+        self.slope = ratio * REFERENCE_MOMENT / self.theta1
+        self.b = _exponent(ratio) / self.theta1
+        self.scale = REFERENCE_MOMENT / np.expm1(self.b * self.theta1)
+
+    def moment(self, angle):
+        """Return the resisting moment [N m] (sign opposite to `angle` [rad]), shape (n,)."""
+        side = (angle < 0).astype(int)
+        rows = np.arange(angle.shape[0])
+        theta1 = self.theta1[rows, side]
+        magnitude = np.abs(angle)
+        inside = self.scale[rows, side] * np.expm1(self.b[rows, side]
+                                                   * np.minimum(magnitude, theta1))
+        beyond = self.slope[rows, side] * np.maximum(magnitude - theta1, 0.0)
+        return -np.sign(angle) * (inside + beyond)
+
+
+def read_panjabi(path=DATA_DIR / 'validation' / 'panjabi2001_rotation.csv'):
+    """Return {(level, motion): (mean_deg, sd_deg or nan)} from the Panjabi 2001 table."""
+    table = {}
+    with open(path, newline='') as handle:
+        for row in csv.DictReader(line for line in handle if not line.startswith('#')):
+            sd = float(row['sd_deg']) if row['sd_deg'] else float('nan')
+            table[(row['level'], row['motion'])] = (float(row['mean_deg']), sd)
+    return table
+
+
+def one_sided_rotations(panjabi):
+    """
+    Return {joint: {(axis, sign): theta1 [rad]}} from Panjabi 2001 at 1 N m.
+
+    axis: 'rx' lateral bending, 'ry' flexion(+)/extension(-), 'rz' axial rotation.
+    """
+    result = {}
+    for joint, level in PANJABI_LEVEL.items():
+        flexion_total = panjabi[(level, 'flexion+extension')][0]
+        if (level, 'flexion') in panjabi and (level, 'extension') in panjabi:
+            flexion = panjabi[(level, 'flexion')][0]
+            extension = panjabi[(level, 'extension')][0]
+        else:
+            flexion = extension = flexion_total / 2.0
+        bending = panjabi[(level, 'lateral_bending_left+right')][0] / 2.0
+        rotation = panjabi[(level, 'axial_rotation_left+right')][0] / 2.0
+        result[joint] = {('ry', 1): flexion, ('ry', -1): extension, ('rx', 1): bending,
+                         ('rx', -1): bending, ('rz', 1): rotation, ('rz', -1): rotation}
+        result[joint] = {k: np.radians(v) for k, v in result[joint].items()}
+    return result
+
+
+class IntervertebralLaws:
+    """The 8 joints' 6-DOF laws; `generalized_force(q)` gives the 48 joint forces."""
+
+    def __init__(self, panjabi=None):
+        """Build the rotation laws from Panjabi 2001 (the shipped table by default)."""
+        rotations = one_sided_rotations(panjabi or read_panjabi())
+        theta1 = np.zeros((len(JOINTS), 3, 2))
+        slope = np.zeros((len(JOINTS), 3, 2))
+        for j, joint in enumerate(JOINTS):
+            for a, axis in enumerate(('rx', 'ry', 'rz')):
+                for s, sign in enumerate((1, -1)):
+                    th1 = rotations[joint][(axis, sign)]
+                    theta1[j, a, s] = th1
+                    if joint not in DISC_JOINTS:
+                        slope[j, a, s] = UPPER_SLOPE_RATIO * REFERENCE_MOMENT / th1
+                    elif axis == 'rx':
+                        slope[j, a, s] = LATERAL_BENDING_SLOPE
+                    elif axis == 'rz':
+                        slope[j, a, s] = AXIAL_ROTATION_SLOPE
+                    else:
+                        slope[j, a, s] = FLEXION_SLOPE_RATIO * REFERENCE_MOMENT / th1
+        self.rotation = RotationLaw(theta1.reshape(-1, 2), slope.reshape(-1, 2))
+        self.has_disc = np.array([joint in DISC_JOINTS for joint in JOINTS])
+
+    def generalized_force(self, qpos):
+        """Return the 48 generalized passive forces [N, N m] at joint coordinates `qpos`."""
+        q = qpos.reshape(len(JOINTS), 6)
+        tx, ty, tz = q[:, 0], q[:, 1], q[:, 2]
+        force = np.empty_like(q)
+        force[:, 0] = -np.where(tx > 0, SHEAR_ANTERIOR, SHEAR_POSTERIOR) * tx
+        force[:, 1] = -SHEAR_LATERAL * ty
+        # Compression of the upper joints is carried by their facet contacts only.
+        compression = np.where(self.has_disc, compression_force(-tz), 0.0)
+        force[:, 2] = np.where(tz > 0, -TENSION * tz, compression)
+        force[:, 3:] = self.rotation.moment(q[:, 3:].reshape(-1)).reshape(-1, 3)
+        return force.reshape(-1)
+
+
+def ligament_tension(length, rest_length, stiffness, toe_strain, slack_strain):
+    """Return ligament tensions [N] (>= 0) for tendon lengths [m] (arrays of one shape)."""
+    strain = length / rest_length - 1.0 - slack_strain
+    strain = np.maximum(strain, 0.0)
+    toe = stiffness * rest_length * strain ** 2 / (2.0 * toe_strain)
+    linear = stiffness * rest_length * (strain - 0.5 * toe_strain)
+    return np.where(strain < toe_strain, toe, linear)
+
+
+def facet_compression(length, rest_length, gap):
+    """Return facet contact forces [N] (>= 0, pushing the strut ends apart)."""
+    return FACET_FACTOR * compression_force(rest_length - length - gap)

@@ -1,0 +1,231 @@
+"""
+The dynamic neck: MuJoCo skeleton plus Hill muscles, ligaments, facets and discs.
+
+Plain Python (numpy, mujoco), no ROS. Each step: MuJoCo computes positions, velocities and
+the tendon lengths, velocities and Jacobians (mj_step1); the passive spine and the 258
+muscles give tendon tensions T and joint forces Q_iv, all vectorized; the generalized force
+-J^T T + Q_iv goes into qfrc_applied; mj_step2 integrates (implicit in the joint damping of
+Table 1). With RK4 (the original's integrator, used as the speed and accuracy reference)
+the forces are held over the step.
+"""
+
+import dataclasses
+
+import mujoco
+from neck_sim.checks import InputError
+from neck_sim.hill import MuscleSet
+from neck_sim.model_builder import build_mjcf, DATA_DIR, NeckModelData
+from neck_sim.model_tables import ModelTables
+from neck_sim.passive import facet_compression, IntervertebralLaws, ligament_tension
+import numpy as np
+
+BAD_ACCELERATION = int(mujoco.mjtWarning.mjWARN_BADQACC)
+
+
+class SimulationError(RuntimeError):
+    """The state went non-finite or MuJoCo flagged a numerical failure."""
+
+    def __init__(self, message, time=None, dof=None):
+        """Store the simulated time [s] and the offending DOF name with the message."""
+        super().__init__(message)
+        self.time = time
+        self.dof = dof
+
+
+@dataclasses.dataclass
+class ModelOptions:
+    """How to build the MuJoCo model."""
+
+    timestep: float = 5e-4  # [s]
+    integrator: str = 'implicitfast'
+    include_meshes: bool = False
+    data_dir: str = str(DATA_DIR)
+
+
+class NeckModel:
+    """The compiled model and the per-element constants of its force laws."""
+
+    def __init__(self, options=None):
+        """Build the MJCF from the tables, compile it and read the neutral lengths."""
+        self.options = options or ModelOptions()
+        self.data = NeckModelData(self.options.data_dir)
+        origins = {body: entry['origin'] for body, entry in self.data.bodies.items()}
+        self.tables = ModelTables(self.options.data_dir, origins)
+        self.xml = build_mjcf(self.data, self.tables, timestep=self.options.timestep,
+                              integrator=self.options.integrator,
+                              include_meshes=self.options.include_meshes)
+        self.model = mujoco.MjModel.from_xml_string(self.xml)
+        self.muscle_names = self.tables.muscle_names
+        self.n_muscles = len(self.tables.muscles)
+        self.n_ligaments = len(self.tables.ligaments)
+        self.n_facets = len(self.tables.facets)
+        scratch = mujoco.MjData(self.model)
+        mujoco.mj_forward(self.model, scratch)
+        rest = scratch.ten_length.copy()
+        self.muscle_slice = slice(0, self.n_muscles)
+        self.ligament_slice = slice(self.n_muscles, self.n_muscles + self.n_ligaments)
+        self.facet_slice = slice(self.n_muscles + self.n_ligaments, self.model.ntendon)
+        self.neutral_length = rest
+        # MuJoCo stores the tendon Jacobian sparse, with a fixed pattern in the model.
+        self._jac_row = np.repeat(np.arange(self.model.ntendon), self.model.ten_J_rownnz)
+        self._jac_col = self.model.ten_J_colind.copy()
+        order = np.concatenate([np.arange(a, a + n) for a, n in
+                                zip(self.model.ten_J_rowadr, self.model.ten_J_rownnz)])
+        if not np.array_equal(order, np.arange(order.size)):
+            raise RuntimeError('unexpected tendon Jacobian layout')
+        self.muscles = MuscleSet([m.pcsa for m in self.tables.muscles], rest[self.muscle_slice])
+        self.muscle_mass = np.array([m.mass for m in self.tables.muscles])
+        self.muscle_groups = [m.muscle for m in self.tables.muscles]
+        ligaments = self.tables.ligaments
+        self.ligament_stiffness = np.array([lig.stiffness for lig in ligaments])
+        self.ligament_toe = np.array([lig.toe_strain for lig in ligaments])
+        self.ligament_slack = np.array([lig.slack_strain for lig in ligaments])
+        self.facet_gap = np.array([f.gap for f in self.tables.facets])
+        self.intervertebral = IntervertebralLaws()
+        self.dof_names = [mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_JOINT,
+                                            self.model.dof_jntid[i])
+                          for i in range(self.model.nv)]
+        self.skull_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, 'skull')
+        self.head_cog_site = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, 'head_cog')
+        self.fixture_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_EQUALITY,
+                                            'head_fixture')
+
+    def tendon_transpose_product(self, ten_j, tension):
+        """Return J^T tension (nv,) for MuJoCo's sparse tendon Jacobian values `ten_j`."""
+        return np.bincount(self._jac_col, weights=ten_j * tension[self._jac_row],
+                           minlength=self.model.nv)
+
+    def tendon_jacobian(self, ten_j):
+        """Return the dense tendon Jacobian (ntendon x nv) [m/rad or m/m]."""
+        dense = np.zeros((self.model.ntendon, self.model.nv))
+        dense[self._jac_row, self._jac_col] = ten_j
+        return dense
+
+    def tendon_tensions(self, activation, length, velocity):
+        """Return all tendon tensions [N] (facets negative: they push) and the muscle forces."""
+        muscle_force = self.muscles.forces(activation, length[self.muscle_slice],
+                                           velocity[self.muscle_slice])[0]
+        lig = self.ligament_slice
+        ligament = ligament_tension(length[lig], self.neutral_length[lig],
+                                    self.ligament_stiffness, self.ligament_toe,
+                                    self.ligament_slack)
+        fac = self.facet_slice
+        facet = facet_compression(length[fac], self.neutral_length[fac], self.facet_gap)
+        return np.concatenate([muscle_force, ligament, -facet]), muscle_force
+
+
+class NeckSimulation:
+    """One simulated neck: state, activations in, state and loads out."""
+
+    def __init__(self, neck_model=None, options=None):
+        """Use `neck_model` (or build one from `options`) and start in the neutral posture."""
+        self.neck = neck_model or NeckModel(options)
+        self.model = self.neck.model
+        self.data = mujoco.MjData(self.model)
+        self.activation = np.zeros(self.neck.n_muscles)
+        self.muscle_force = np.zeros(self.neck.n_muscles)
+        self.external_moment = np.zeros(3)  # [N m] pure moment on the skull, world frame
+        # False: the muscles carry no force at all (the ligamentous spine of in vitro tests).
+        self.muscles_enabled = True
+        self._rk4 = self.model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+        self.reset()
+
+    @property
+    def time(self):
+        """Return the simulated time [s]."""
+        return float(self.data.time)
+
+    def reset(self):
+        """Return to the neutral posture at rest, time 0 (activations are kept)."""
+        mujoco.mj_resetData(self.model, self.data)
+        mujoco.mj_forward(self.model, self.data)
+
+    def set_activation(self, activation):
+        """
+        Set the 258 muscle activations [0..1] held from now on.
+
+        Raises InputError (state untouched) for a wrong length, non-finite values or values
+        outside [0, 1].
+        """
+        values = np.asarray(activation, dtype=float)
+        if values.shape != self.activation.shape:
+            raise InputError(f'activation vector has shape {values.shape}, expected '
+                             f'({self.neck.n_muscles},)')
+        if not np.all(np.isfinite(values)):
+            raise InputError(f'activation has non-finite entries at '
+                             f'{np.flatnonzero(~np.isfinite(values))[:5].tolist()}')
+        if values.min() < 0.0 or values.max() > 1.0:
+            raise InputError('activations must lie in [0, 1]')
+        self.activation = values.copy()
+
+    def set_fixture(self, fixed):
+        """
+        Weld the skull to the world in its neutral pose (isometric mode) or free it.
+
+        The weld's reference is the neutral (qpos0) pose, as in the paper's isometric
+        protocol, which starts from neutral; switch it on after reset().
+        """
+        self.data.eq_active[self.neck.fixture_id] = 1 if fixed else 0
+
+    def _apply_forces(self):
+        d = self.data
+        tension, self.muscle_force = self.neck.tendon_tensions(
+            self.activation, d.ten_length, d.ten_velocity)
+        if not self.muscles_enabled:
+            tension[self.neck.muscle_slice] = 0.0
+            self.muscle_force[:] = 0.0
+        d.qfrc_applied[:] = (self.neck.intervertebral.generalized_force(d.qpos)
+                             - self.neck.tendon_transpose_product(d.ten_J, tension))
+        d.xfrc_applied[self.neck.skull_id, 3:] = self.external_moment
+
+    def step(self, count=1):
+        """Advance `count` steps; raise SimulationError if the state goes non-finite."""
+        m, d = self.model, self.data
+        for _ in range(count):
+            mujoco.mj_step1(m, d)
+            self._apply_forces()
+            if self._rk4:
+                mujoco.mj_step(m, d)
+            else:
+                mujoco.mj_step2(m, d)
+            if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+                self._raise_non_finite()
+            if d.warning[BAD_ACCELERATION].number:
+                # MuJoCo has already reset the state; report where it went wrong.
+                dof = self.neck.dof_names[int(d.warning[BAD_ACCELERATION].lastinfo)]
+                raise SimulationError(f'acceleration went non-finite at t = {d.time:.6f} s, '
+                                      f'first at DOF {dof} (MuJoCo reset the state)',
+                                      time=float(d.time), dof=dof)
+
+    def _raise_non_finite(self):
+        d = self.data
+        bad = np.flatnonzero(~(np.isfinite(d.qpos) & np.isfinite(d.qvel)))
+        dof = self.neck.dof_names[int(bad[0])]
+        raise SimulationError(f'state went non-finite at t = {d.time:.6f} s, first at DOF '
+                              f'{dof}', time=float(d.time), dof=dof)
+
+    def run(self, duration):
+        """Advance by `duration` seconds [s] of simulated time."""
+        self.step(int(round(duration / self.model.opt.timestep)))
+
+    def joint_rotations(self):
+        """Return the 8 x 3 rotations [rad] (rx, ry, rz) of the intervertebral joints."""
+        return self.data.qpos.reshape(8, 6)[:, 3:].copy()
+
+    def fixture_wrench(self):
+        """
+        Return the load the head exerts on the fixture (force [N], moment [N m]) at the COG.
+
+        World frame (= T1 frame). Valid in isometric mode. The weld's generalized force
+        qfrc_constraint equals J^T w for the wrench w it applies to the skull at the COG
+        (J: the skull's 6 x nv Jacobian there), so w is recovered by least squares; this is
+        exact whatever MuJoCo's internal weld parametrization, and independent of it.
+        """
+        m, d = self.model, self.data
+        if not d.eq_active[self.neck.fixture_id]:
+            return np.zeros(3), np.zeros(3)
+        jacp = np.zeros((3, m.nv))
+        jacr = np.zeros((3, m.nv))
+        mujoco.mj_jacSite(m, d, jacp, jacr, self.neck.head_cog_site)
+        wrench = np.linalg.lstsq(np.vstack([jacp, jacr]).T, d.qfrc_constraint, rcond=None)[0]
+        return -wrench[:3], -wrench[3:]

@@ -1,0 +1,96 @@
+"""Passive spine laws against hand-computed values, and the Panjabi 2001 verification."""
+
+import math
+
+from neck_sim import passive, verification
+import numpy as np
+import pytest
+
+
+def test_compression_law_hand_values():
+    """822 N/mm initial slope, stiffness 2931 N/mm from 1 mm, nothing in tension."""
+    depth = np.array([-1e-3, 0.0, 1e-6, 1e-3, 2e-3])
+    expected = [0.0, 0.0, 822e3 * 1e-6 + 0.5 * (2931e3 - 822e3) * 1e-12 / 1e-3,
+                822.0 + 0.5 * (2931.0 - 822.0), 822.0 + 0.5 * (2931.0 - 822.0) + 2931.0]
+    np.testing.assert_allclose(passive.compression_force(depth), expected, rtol=1e-12)
+
+
+def test_rotation_law_passes_panjabi_point_with_continuous_slope():
+    """M(th1) = 1 N m, slope K beyond th1, C1-continuous, odd in the angle."""
+    theta1 = np.array([[0.08, 0.05]])
+    slope = np.array([[18.91, 40.0]])
+    law = passive.RotationLaw(theta1.copy(), slope.copy())
+
+    def applied(angle):
+        return -law.moment(np.array([angle]))[0]
+
+    h = 1e-7
+    for side, sign in enumerate((1.0, -1.0)):
+        th1 = sign * theta1[0, side]
+        assert applied(th1) == pytest.approx(sign * 1.0, rel=1e-9)
+        below = (applied(th1) - applied(th1 - sign * h)) / (sign * h)
+        above = (applied(th1 + sign * h) - applied(th1)) / (sign * h)
+        assert below == pytest.approx(slope[0, side], rel=1e-4)
+        assert above == pytest.approx(slope[0, side], rel=1e-6)
+    assert law.moment(np.array([0.0]))[0] == 0.0
+
+
+def test_rotation_law_below_secant_uses_the_minimum_ratio():
+    """A Table 1 slope below M1/th1 cannot close an exponential curve: 1.05 M1/th1 is used."""
+    law = passive.RotationLaw(np.array([[0.025, 0.025]]), np.array([[24.06, 24.06]]))
+    assert law.slope[0, 0] == pytest.approx(1.05 / 0.025)
+
+
+def test_ligament_law_hand_values():
+    """Slack, then toe k L0 e^2 / (2 e_t), then linear k L0 (e - e_t / 2)."""
+    rest = np.full(4, 0.02)
+    length = rest * (1.0 + np.array([0.05, 0.15, 0.25, 0.4]))
+    tension = passive.ligament_tension(length, rest, np.full(4, 20e3), np.full(4, 0.1),
+                                       np.full(4, 0.1))
+    expected = [0.0, 20e3 * 0.02 * 0.05 ** 2 / 0.2, 20e3 * 0.02 * (0.15 - 0.05),
+                20e3 * 0.02 * (0.3 - 0.05)]
+    np.testing.assert_allclose(tension, expected, rtol=1e-9)
+
+
+def test_facet_law_is_compression_only_with_gap():
+    """No force within the gap or in separation; twice the disc law beyond."""
+    rest = np.full(3, 0.01)
+    length = np.array([0.0102, 0.0097, 0.0090])
+    force = passive.facet_compression(length, rest, np.full(3, 0.0005))
+    assert force[0] == 0.0 and force[1] == 0.0
+    assert force[2] == pytest.approx(2.0 * passive.compression_force(np.array([0.0005]))[0])
+
+
+def test_panjabi_split_per_direction():
+    """C0-C1 flexion and extension come from the abstract, C3-C4 is split in half."""
+    rotations = passive.one_sided_rotations(passive.read_panjabi())
+    assert rotations['C1_C0'][('ry', 1)] == pytest.approx(math.radians(7.2))
+    assert rotations['C1_C0'][('ry', -1)] == pytest.approx(math.radians(20.2))
+    assert rotations['C4_C3'][('ry', 1)] == pytest.approx(math.radians(4.1))
+    assert rotations['C2_C1'][('rz', 1)] == pytest.approx(math.radians(56.7 / 2))
+
+
+@pytest.mark.slow
+def test_panjabi_verification_within_one_sd():
+    """
+    Pure moments 0.33/0.66/1/0 N m in six directions; every level within 1 SD at 1 N m.
+
+    The disc and lumped upper laws are calibrated to these data (as the paper tuned its
+    ligament slack), so this checks that ligaments, facets, coupling and the 3D geometry do
+    not spoil the calibration; it also checks monotonic loading, recovery on unloading and
+    left/right symmetry.
+    """
+    results = verification.run_protocol()
+    rows = verification.compare(results)
+    outside = [(r['joint'], r['motion'], round(r['model_deg'], 2), r['panjabi_mean_deg'])
+               for r in rows if not r['within_1sd']]
+    assert not outside
+    for direction, table in results.items():
+        assert np.all(np.diff(table[:3], axis=0) > 0), direction
+        # Unloaded, each joint creeps back towards neutral through its soft neutral region
+        # (the paper's zero-load rotation, a neutral zone); it must recover most of the way.
+        assert np.all(np.abs(table[3]) < 0.25 * np.abs(table[2])), direction
+    np.testing.assert_allclose(results['lateral_bending_right'], results['lateral_bending_left'],
+                               atol=1e-6)
+    np.testing.assert_allclose(results['axial_rotation_left'], results['axial_rotation_right'],
+                               atol=1e-6)

@@ -1,0 +1,96 @@
+"""The dynamic model: stepping, equilibrium, determinism, bad input and blow-up detection."""
+
+import mujoco
+from neck_sim.checks import InputError
+from neck_sim.simulation import ModelOptions, NeckModel, NeckSimulation, SimulationError
+import numpy as np
+import pytest
+
+
+@pytest.fixture(scope='module')
+def neck():
+    """Build the default model (no meshes: they only matter for display)."""
+    return NeckModel()
+
+
+def test_two_seconds_active_without_warnings(neck):
+    """2 s with gravity and every muscle at 5 %: finite state and zero MuJoCo warnings."""
+    sim = NeckSimulation(neck)
+    sim.set_activation(np.full(258, 0.05))
+    sim.run(2.0)
+    assert sim.time == pytest.approx(2.0)
+    assert np.all(np.isfinite(sim.data.qpos)) and np.all(np.isfinite(sim.data.qvel))
+    assert all(w.number == 0 for w in sim.data.warning), [w.number for w in sim.data.warning]
+    assert np.all(sim.muscle_force > 0)
+
+
+def test_gravity_equilibrium_with_the_skull_free(neck):
+    """
+    With the skull free and no muscle activity, the passive spine holds the head.
+
+    The state settles (velocities below 1e-3) in a flexed posture: gravity's moment about
+    each joint is balanced by the disc, ligament and facet laws and passive muscle force.
+    """
+    sim = NeckSimulation(neck)
+    sim.run(6.0)
+    assert np.abs(sim.data.qvel).max() < 1e-3
+    flexion = np.degrees(sim.joint_rotations()[:, 1])
+    assert np.all(flexion > 0)  # the head's mass centre is anterior: it flexes every joint
+    mujoco.mj_forward(sim.model, sim.data)
+    residual = sim.data.qacc
+    assert np.abs(residual).max() < 1e-2
+
+
+def test_stepping_is_deterministic(neck):
+    """Two runs from reset with the same activations give bit-identical states."""
+    states = []
+    for _ in range(2):
+        sim = NeckSimulation(neck)
+        sim.set_activation(np.linspace(0.0, 0.3, 258))
+        sim.run(0.25)
+        states.append(sim.data.qpos.copy())
+    assert states[0].tobytes() == states[1].tobytes()
+
+
+@pytest.mark.parametrize('bad', [np.zeros(257), np.full(258, np.nan), np.full(258, 1.5),
+                                 np.full(258, -0.1)])
+def test_bad_activation_is_refused_without_touching_state(neck, bad):
+    """Wrong length, NaN or out-of-range activations raise InputError; nothing changes."""
+    sim = NeckSimulation(neck)
+    sim.set_activation(np.full(258, 0.1))
+    sim.run(0.05)
+    before = (sim.data.qpos.copy(), sim.data.qvel.copy(), sim.activation.copy(), sim.time)
+    with pytest.raises(InputError):
+        sim.set_activation(bad)
+    assert sim.data.qpos.tobytes() == before[0].tobytes()
+    assert sim.data.qvel.tobytes() == before[1].tobytes()
+    assert sim.activation.tobytes() == before[2].tobytes()
+    assert sim.time == before[3]
+
+
+def test_blow_up_is_reported_with_time_and_dof():
+    """A far too large explicit timestep diverges; the error names the time and a DOF."""
+    neck = NeckModel(ModelOptions(timestep=0.02, integrator='Euler'))
+    neck.model.dof_damping[:] = 0.0
+    sim = NeckSimulation(neck)
+    sim.set_activation(np.full(258, 1.0))
+    with pytest.raises(SimulationError) as error:
+        sim.run(5.0)
+    assert error.value.time is not None and error.value.time < 5.0
+    assert error.value.dof in neck.dof_names
+    assert f'{error.value.time:.6f}' in str(error.value)
+
+
+def test_fixture_reports_the_applied_load(neck):
+    """Isometric mode: a pure moment added on the skull appears at the fixture (2 %)."""
+    sim = NeckSimulation(neck)
+    sim.set_fixture(True)
+    sim.muscles_enabled = False
+    sim.run(0.5)
+    _, moment_before = sim.fixture_wrench()
+    sim.external_moment = np.array([0.0, 2.0, 0.0])
+    sim.run(0.5)
+    force, moment = sim.fixture_wrench()
+    # The neck takes a small share of the applied moment through its deformation.
+    assert moment[1] - moment_before[1] == pytest.approx(2.0, rel=0.02)
+    assert force[2] < 0  # the head presses down on the fixture under gravity
