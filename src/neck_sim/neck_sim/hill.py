@@ -52,6 +52,14 @@ def force_velocity(v_r, params=TABLE2):
     return np.where(v_r < -1.0, 0.0, np.where(v_r <= 0.0, shortening, lengthening))
 
 
+def force_velocity_slope(v_r, params=TABLE2):
+    """Return d f_H / d v_r [-] (>= 0): the muscle's damping per unit of v_max."""
+    v_r = np.asarray(v_r, dtype=float)
+    shortening = (1.0 + 1.0 / params.ce_sh) / np.square(1.0 - v_r / params.ce_sh)
+    lengthening = ((params.ce_ml - 1.0) / params.ce_shl) / np.square(1.0 + v_r / params.ce_shl)
+    return np.where(v_r < -1.0, 0.0, np.where(v_r <= 0.0, shortening, lengthening))
+
+
 def passive_stress_factor(l_r, params=TABLE2):
     """
     Passive element f_P(l_r) = k * eps / (1 - eps / a) for eps = l_r - 1 > 0, else 0 [Pa].
@@ -98,6 +106,13 @@ class MuscleSet:
                 * force_length(l_r, self.params))
         f_pe = self.pcsa * passive_stress_factor(l_r, self.params)
         return f_ce + f_pe, f_ce, f_pe
+
+    def damping(self, activation, length, velocity):
+        """Return dF_CE/d(velocity) [N s/m] (>= 0) for the current state (implicit damping)."""
+        l_r = length / self.optimum_length
+        v_r = velocity / self.max_velocity
+        return (activation * self.max_active_force * force_length(l_r, self.params)
+                * force_velocity_slope(v_r, self.params) / self.max_velocity)
 
     def isometric_neutral_force(self):
         """Return sigma_max * PCSA * f_L(l_0 / l_opt) [N]: F_CE per unit activation in neutral."""

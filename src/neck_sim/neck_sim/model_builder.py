@@ -140,7 +140,7 @@ def _fmt(values):
     return ' '.join(f'{v:.6g}' for v in values)
 
 
-def build_mjcf(data, tables, timestep=5e-4, integrator='implicitfast', include_meshes=True):
+def build_mjcf(data, tables, timestep=1e-3, integrator='implicitfast', include_meshes=True):
     """
     Return the MJCF text of the neck.
 

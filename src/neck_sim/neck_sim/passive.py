@@ -61,6 +61,12 @@ REFERENCE_MOMENT = 1.0  # [N m]
 FACET_FACTOR = 2.0  # facet stiffness / disc compression stiffness (de Bruijn 2016)
 
 
+def compression_stiffness(depth):
+    """Return d(compression_force)/d(depth) [N/m] (0 in tension) at `depth` [m] (array)."""
+    k0, k1, d1 = COMPRESSION_INITIAL, COMPRESSION_FINAL, COMPRESSION_RANGE
+    return np.where(depth <= 0.0, 0.0, np.where(depth <= d1, k0 + (k1 - k0) * depth / d1, k1))
+
+
 def compression_force(depth):
     """Return the disc compressive force [N] (>= 0) at compression `depth` [m] (array)."""
     depth = np.maximum(depth, 0.0)
@@ -95,6 +101,15 @@ class RotationLaw:
         self.slope = ratio * REFERENCE_MOMENT / self.theta1
         self.b = _exponent(ratio) / self.theta1
         self.scale = REFERENCE_MOMENT / np.expm1(self.b * self.theta1)
+
+    def stiffness(self, angle):
+        """Return -d(moment)/d(angle) [N m/rad] (>= 0) at `angle` [rad], shape (n,)."""
+        side = (angle < 0).astype(int)
+        rows = np.arange(angle.shape[0])
+        magnitude = np.abs(angle)
+        b = self.b[rows, side]
+        inside = self.scale[rows, side] * b * np.exp(b * magnitude)
+        return np.where(magnitude <= self.theta1[rows, side], inside, self.slope[rows, side])
 
     def moment(self, angle):
         """Return the resisting moment [N m] (sign opposite to `angle` [rad]), shape (n,)."""
@@ -164,6 +179,18 @@ class IntervertebralLaws:
         self.rotation = RotationLaw(theta1.reshape(-1, 2), slope.reshape(-1, 2))
         self.has_disc = np.array([joint in DISC_JOINTS for joint in JOINTS])
 
+    def stiffness(self, qpos):
+        """Return the 48 local stiffnesses -dQ_i/dq_i [N/m, N m/rad] (>= 0) at `qpos`."""
+        q = qpos.reshape(len(JOINTS), 6)
+        tx, tz = q[:, 0], q[:, 2]
+        stiffness = np.empty_like(q)
+        stiffness[:, 0] = np.where(tx > 0, SHEAR_ANTERIOR, SHEAR_POSTERIOR)
+        stiffness[:, 1] = SHEAR_LATERAL
+        compression = np.where(self.has_disc, compression_stiffness(-tz), 0.0)
+        stiffness[:, 2] = np.where(tz > 0, TENSION, compression)
+        stiffness[:, 3:] = self.rotation.stiffness(q[:, 3:].reshape(-1)).reshape(-1, 3)
+        return stiffness.reshape(-1)
+
     def generalized_force(self, qpos):
         """Return the 48 generalized passive forces [N, N m] at joint coordinates `qpos`."""
         q = qpos.reshape(len(JOINTS), 6)
@@ -176,6 +203,17 @@ class IntervertebralLaws:
         force[:, 2] = np.where(tz > 0, -TENSION * tz, compression)
         force[:, 3:] = self.rotation.moment(q[:, 3:].reshape(-1)).reshape(-1, 3)
         return force.reshape(-1)
+
+
+def ligament_stiffness(length, rest_length, stiffness, toe_strain, slack_strain):
+    """Return d(tension)/d(length) [N/m] (>= 0) of the ligaments (arrays of one shape)."""
+    strain = np.maximum(length / rest_length - 1.0 - slack_strain, 0.0)
+    return stiffness * np.minimum(strain / toe_strain, 1.0)
+
+
+def facet_stiffness(length, rest_length, gap):
+    """Return d(push)/d(shortening) [N/m] (>= 0) of the facet struts."""
+    return FACET_FACTOR * compression_stiffness(rest_length - length - gap)
 
 
 def ligament_tension(length, rest_length, stiffness, toe_strain, slack_strain):

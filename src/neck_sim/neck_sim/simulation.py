@@ -16,7 +16,8 @@ from neck_sim.checks import InputError
 from neck_sim.hill import MuscleSet
 from neck_sim.model_builder import build_mjcf, DATA_DIR, NeckModelData
 from neck_sim.model_tables import ModelTables
-from neck_sim.passive import facet_compression, IntervertebralLaws, ligament_tension
+from neck_sim.passive import (facet_compression, facet_stiffness, IntervertebralLaws,
+                              ligament_stiffness, ligament_tension)
 import numpy as np
 
 BAD_ACCELERATION = int(mujoco.mjtWarning.mjWARN_BADQACC)
@@ -36,9 +37,12 @@ class SimulationError(RuntimeError):
 class ModelOptions:
     """How to build the MuJoCo model."""
 
-    timestep: float = 5e-4  # [s]
+    timestep: float = 1e-3  # [s] see benchmarks/sim_speed.py
     integrator: str = 'implicitfast'
     include_meshes: bool = False
+    # Integrate the stiff passive laws and the muscles' force-velocity damping implicitly
+    # (implicit and implicitfast integrators only; see NeckSimulation._apply_forces).
+    implicit_stiffness: bool = True
     data_dir: str = str(DATA_DIR)
 
 
@@ -82,6 +86,8 @@ class NeckModel:
         self.ligament_slack = np.array([lig.slack_strain for lig in ligaments])
         self.facet_gap = np.array([f.gap for f in self.tables.facets])
         self.intervertebral = IntervertebralLaws()
+        self.base_dof_damping = self.model.dof_damping.copy()
+        self.base_tendon_damping = self.model.tendon_damping.copy()
         self.dof_names = [mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_JOINT,
                                             self.model.dof_jntid[i])
                           for i in range(self.model.nv)]
@@ -100,6 +106,16 @@ class NeckModel:
         dense = np.zeros((self.model.ntendon, self.model.nv))
         dense[self._jac_row, self._jac_col] = ten_j
         return dense
+
+    def tendon_stiffness(self, length):
+        """Return d(tension)/d(length) [N/m] (>= 0) of the ligaments and facets (0: muscles)."""
+        stiffness = np.zeros(self.model.ntendon)
+        lig, fac = self.ligament_slice, self.facet_slice
+        stiffness[lig] = ligament_stiffness(length[lig], self.neutral_length[lig],
+                                            self.ligament_stiffness, self.ligament_toe,
+                                            self.ligament_slack)
+        stiffness[fac] = facet_stiffness(length[fac], self.neutral_length[fac], self.facet_gap)
+        return stiffness
 
     def tendon_tensions(self, activation, length, velocity):
         """Return all tendon tensions [N] (facets negative: they push) and the muscle forces."""
@@ -128,6 +144,13 @@ class NeckSimulation:
         # False: the muscles carry no force at all (the ligamentous spine of in vitro tests).
         self.muscles_enabled = True
         self._rk4 = self.model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+        # The implicit treatment needs an integrator that is implicit in tendon and joint
+        # damping (implicit, implicitfast); RK4 and Euler run the laws explicitly.
+        self._implicit_passive = self.neck.options.implicit_stiffness and (
+            self.model.opt.integrator in (mujoco.mjtIntegrator.mjINT_IMPLICIT,
+                                          mujoco.mjtIntegrator.mjINT_IMPLICITFAST))
+        self.model.dof_damping[:] = self.neck.base_dof_damping
+        self.model.tendon_damping[:] = self.neck.base_tendon_damping
         self.reset()
 
     @property
@@ -174,9 +197,31 @@ class NeckSimulation:
         if not self.muscles_enabled:
             tension[self.neck.muscle_slice] = 0.0
             self.muscle_force[:] = 0.0
+        d.xfrc_applied[self.neck.skull_id, 3:] = self.external_moment
+        if self._implicit_passive:
+            # Implicit Euler for the stiff passive laws: with the damping D = C + dt K (K the
+            # local stiffness), MuJoCo's implicit velocity update solves
+            # (M + dt C + dt^2 K) v' = M v + dt (f - (C + dt K) v), the backward-Euler step of
+            # f(q + dt v'). Velocity terms vanish at rest, so equilibria are unchanged.
+            dt = self.model.opt.timestep
+            m = self.model
+            m.dof_damping[:] = (self.neck.base_dof_damping
+                                + dt * self.neck.intervertebral.stiffness(d.qpos))
+            # The muscles' force-velocity dependence is a damping b = dT/dv: MuJoCo treats it
+            # implicitly as tendon damping, which adds the tension b v itself, so b v is
+            # taken out of the applied tension to count it once.
+            muscle = self.neck.muscle_slice
+            damping = self.neck.base_tendon_damping + dt * self.neck.tendon_stiffness(
+                d.ten_length)
+            if self.muscles_enabled:
+                damping[muscle] += self.neck.muscles.damping(
+                    self.activation, d.ten_length[muscle], d.ten_velocity[muscle])
+            m.tendon_damping[:] = damping
+            tension[muscle] -= damping[muscle] * d.ten_velocity[muscle]
+            # mj_step1 computed the damping forces with the old coefficients: redo them.
+            mujoco.mj_passive(m, d)
         d.qfrc_applied[:] = (self.neck.intervertebral.generalized_force(d.qpos)
                              - self.neck.tendon_transpose_product(d.ten_J, tension))
-        d.xfrc_applied[self.neck.skull_id, 3:] = self.external_moment
 
     def step(self, count=1):
         """Advance `count` steps; raise SimulationError if the state goes non-finite."""

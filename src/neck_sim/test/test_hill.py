@@ -82,3 +82,14 @@ def test_activation_dynamics_stays_in_bounds_and_converges():
         activation = hill.first_order_activation(activation, np.array([1.0, 0.0]), dt=0.01)
         assert np.all((activation >= 0.0) & (activation <= 1.0))
     np.testing.assert_allclose(activation, [1.0, 0.0], atol=1e-6)
+
+
+def test_force_velocity_slope_matches_finite_differences():
+    """d f_H / d v_r: (1 + 1/CE_sh) at 0-, (CE_ml - 1)/CE_shl at 0+, 0 below -1."""
+    v_r = np.array([-0.7, -0.2, 0.05, 0.4])
+    h = 1e-7
+    numeric = (hill.force_velocity(v_r + h) - hill.force_velocity(v_r - h)) / (2 * h)
+    np.testing.assert_allclose(hill.force_velocity_slope(v_r), numeric, rtol=1e-6)
+    assert hill.force_velocity_slope(np.array([-1e-12]))[0] == pytest.approx(5.0)
+    assert hill.force_velocity_slope(np.array([1e-12]))[0] == pytest.approx(0.5 / 0.075)
+    assert hill.force_velocity_slope(np.array([-1.5]))[0] == 0.0
