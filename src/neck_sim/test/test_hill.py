@@ -85,7 +85,7 @@ def test_activation_dynamics_stays_in_bounds_and_converges():
 
 
 def test_force_velocity_slope_matches_finite_differences():
-    """d f_H / d v_r: (1 + 1/CE_sh) at 0-, (CE_ml - 1)/CE_shl at 0+, 0 below -1."""
+    """Check d f_H / d v_r: (1 + 1/CE_sh) at 0-, (CE_ml - 1)/CE_shl at 0+, 0 below -1."""
     v_r = np.array([-0.7, -0.2, 0.05, 0.4])
     h = 1e-7
     numeric = (hill.force_velocity(v_r + h) - hill.force_velocity(v_r - h)) / (2 * h)
