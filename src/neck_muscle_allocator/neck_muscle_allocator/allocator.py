@@ -1,0 +1,453 @@
+"""
+The 258-muscle load-sharing problem and the maximum isometric strength (MVC).
+
+Plain numpy + proxsuite (+ scipy's HiGHS for the linear programs), no ROS.
+
+Load sharing (de Bruijn et al. 2016, section 5): with activations x (0 <= x <= cap <= 1),
+F_CE = x * F_max (F_max = sigma_max PCSA f_L(l_0 / l_opt), isometric, neutral length),
+
+    minimize  J(x) = sum_k m_k (c1 sigma_k + c2 (sigma_k / sigma_max)^2),  sigma_k = F_k / PCSA_k
+    subject to |(R^T F_CE + M_pas - M_des)_i| <= tol * |M_des|  for every enforced row i,
+
+with M_des = N [F_head; M_head]. The metabolic cost of Praagman et al. 2006 (J Biomech 39:758)
+is cross-bridge cycling (linear in stress) plus calcium re-uptake (nonlinear), weighted by
+segment mass; its parts are 1:2 at maximal activation, so c1 sigma_max : c2 = 1 : 2. The
+constants are c1 = 1 / (2 sigma_max) [1/Pa] and c2 = 1 [-], which makes J dimensionless per
+kg: J [kg] = sum_k m_k (sigma_k / (2 sigma_max) + (sigma_k / sigma_max)^2). Only the ratio
+matters for the pattern; MVC does not depend on the cost at all. The tolerance's floor
+(0.01 N m) keeps the band open for a zero requested load.
+
+Variants: 'full' (all 21 rows of Eq. 9) and 't1c7' (only the three T1-C7 rows, as Oi 2004
+and Vasavada 1998). Per-group activation caps (e.g. scapular muscles at 0.3 or 0).
+
+The QP is set up once (Hessian, constraint matrix, bounds) and each new load only changes the
+constraint bounds, warm-started from the previous solution. The fast path (BandedSeparableQP,
+a semismooth Newton method on the 21-variable dual) exploits the diagonal Hessian; proxsuite
+solves whatever the fast path does not certify, clarabel (through qpsolvers) the rare case
+proxsuite cannot, and proxsuite is the reference in the tests and benchmarks.
+"""
+
+import dataclasses
+import time
+import warnings
+
+import numpy as np
+import proxsuite
+import qpsolvers
+from scipy import sparse
+from scipy.optimize import linprog
+
+from neck_muscle_allocator.static_model import SCAPULAR_GROUPS  # noqa: I100
+
+VARIANTS = {'full': None, 't1c7': slice(0, 3)}
+STATUS_OK = 'ok'
+STATUS_INFEASIBLE = 'infeasible'
+STATUS_INVALID = 'invalid_input'
+STATUS_SOLVER_ERROR = 'solver_error'
+TOLERANCE_FLOOR = 0.01  # [N m]
+# Solver accuracy [N m on the equilibrium rows, scaled cost units on the optimality
+# conditions]; a row counts as met if inside its band widened by this much.
+SOLVER_TOLERANCE = 1e-6
+MVC_FRACTION = 0.999  # activations 'at MVC' are solved at this fraction of the limit
+SOLVERS = ('dual_newton', 'proxqp')
+REGULARIZATION = 1e-3
+PROXQP_GUESS = proxsuite.proxqp.InitialGuess.COLD_START_WITH_PREVIOUS_RESULT
+MVC_DIRECTIONS = {
+    # name: unit head load [F (N); M (N m)] the head applies to the environment, T1 frame.
+    'flexion': (1.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    'flexion_left': (np.sqrt(0.5), np.sqrt(0.5), 0.0, 0.0, 0.0, 0.0),
+    'lateral_left': (0.0, 1.0, 0.0, 0.0, 0.0, 0.0),
+    'extension_left': (-np.sqrt(0.5), np.sqrt(0.5), 0.0, 0.0, 0.0, 0.0),
+    'extension': (-1.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    'extension_right': (-np.sqrt(0.5), -np.sqrt(0.5), 0.0, 0.0, 0.0, 0.0),
+    'lateral_right': (0.0, -1.0, 0.0, 0.0, 0.0, 0.0),
+    'flexion_right': (np.sqrt(0.5), -np.sqrt(0.5), 0.0, 0.0, 0.0, 0.0),
+    'axial_rotation_left': (0.0, 0.0, 0.0, 0.0, 0.0, 1.0),
+    'axial_rotation_right': (0.0, 0.0, 0.0, 0.0, 0.0, -1.0),
+}
+
+
+class AllocatorInputError(ValueError):
+    """A requested load or setting is malformed (non-finite, wrong shape, unknown name)."""
+
+
+@dataclasses.dataclass
+class Allocation:
+    """The answer to one load request (SI units)."""
+
+    status: str
+    activation: np.ndarray  # (258,) [-]
+    force: np.ndarray  # (258,) [N] F_CE
+    requested_load: np.ndarray  # (6,) [N, N m]
+    feasible_scale: float  # 1 when feasible; else the largest feasible fraction of the load
+    cost: float  # J [kg]
+    residual: float  # max over enforced rows of |R^T F + M_pas - M_des| [N m]
+    tolerance: float  # allowed |row residual| [N m]
+    solve_time: float  # [s]
+    message: str = ''
+
+
+def load_vector(force, moment):
+    """Return the checked 6-vector [F; M]; raise AllocatorInputError for bad input."""
+    try:
+        vector = np.concatenate([np.asarray(force, dtype=float).reshape(-1),
+                                 np.asarray(moment, dtype=float).reshape(-1)])
+    except (TypeError, ValueError) as error:
+        raise AllocatorInputError(f'head load is not numeric: {error}') from None
+    if vector.shape != (6,):
+        raise AllocatorInputError(f'head load needs 3 force and 3 moment components, got '
+                                  f'{vector.shape[0]}')
+    if not np.all(np.isfinite(vector)):
+        raise AllocatorInputError('head load has non-finite components')
+    return vector
+
+
+class BandedSeparableQP:
+    """
+    Semismooth Newton on the dual of min 1/2 x^T diag(h) x + g^T x, l <= A x <= u, 0 <= x <= c.
+
+    The load-sharing QP has a diagonal Hessian and few general rows (21 or 3) against 258
+    variables, so its dual has only one variable per row: for multipliers lam,
+    x(lam) = clip((A^T lam - g) / h, 0, c) and the optimality conditions are
+    F(lam) = A x - clip(A x - rho lam, l, u) = 0 (lam_i > 0 where a row sits on its lower
+    bound, < 0 on its upper bound, 0 inside the band). Each Newton step solves one
+    rows x rows system; warm-started from the previous multipliers a slowly varying load
+    takes one or two steps. Returns None when it does not converge (then the caller uses
+    proxsuite); a returned x satisfies the KKT conditions to `tol` by construction of the
+    convergence test.
+    """
+
+    def __init__(self, hessian_diagonal, linear, matrix, upper, rho=10.0):
+        """
+        Store the fixed data (h, g, A, c); the band (l, u) is given to each solve.
+
+        rho [N m per multiplier unit] only weighs the multipliers against the row residuals
+        in F; 10 took the fewest iterations on the neck problem (0.1 ... 1000 tried).
+        """
+        self.h, self.g, self.a, self.c = hessian_diagonal, linear, matrix, upper
+        self.rho = rho
+        self.lam = np.zeros(matrix.shape[0])
+        self.iterations = 0
+        self.full_metric = (matrix / hessian_diagonal) @ matrix.T
+        self.inverse_h = 1.0 / hessian_diagonal
+        self.a_transpose = np.ascontiguousarray(matrix.T)
+
+    def primal(self, lam):
+        """Return x(lam) and the mask of variables strictly inside their bounds."""
+        raw = (self.a_transpose @ lam - self.g) * self.inverse_h
+        free = (raw > 0.0) & (raw < self.c)
+        return np.clip(raw, 0.0, self.c), free
+
+    def residual(self, lam, lower, upper):
+        """Return F(lam), A x(lam), x(lam) and the free mask."""
+        x, free = self.primal(lam)
+        w = self.a @ x
+        return w - np.clip(w - self.rho * lam, lower, upper), w, x, free
+
+    def solve(self, lower, upper, tol=SOLVER_TOLERANCE, max_iter=50):
+        """Return x (or None) for the band [lower, upper], warm-started from the last solve."""
+        lam = self.lam.copy()
+        f, w, x, free = self.residual(lam, lower, upper)
+        merit = f @ f
+        for iteration in range(max_iter):
+            if np.abs(f).max() <= tol:
+                self.lam, self.iterations = lam, iteration
+                return x
+            inside = (w - self.rho * lam > lower) & (w - self.rho * lam < upper)
+            # Generalized Jacobian of x(lam) on the free variables, plus a small share of the
+            # unconstrained one so that the system stays regular when few muscles are free.
+            g_matrix = ((self.a * (free * self.inverse_h)) @ self.a.T
+                        + REGULARIZATION * self.full_metric)
+            jacobian = np.where(inside[:, None], 0.0, g_matrix)
+            jacobian[np.diag_indices_from(jacobian)] += np.where(inside, self.rho, 1e-12)
+            try:
+                step = np.linalg.solve(jacobian, -f)
+            except np.linalg.LinAlgError:
+                return None
+            t = 1.0
+            while t > 1e-6:
+                trial = lam + t * step
+                f_t, w_t, x_t, free_t = self.residual(trial, lower, upper)
+                if f_t @ f_t < (1.0 - 1e-4 * t) * merit:
+                    break
+                t *= 0.5
+            else:
+                return None
+            lam, f, w, x, free, merit = trial, f_t, w_t, x_t, free_t, f_t @ f_t
+        return None
+
+
+class MuscleAllocator:
+    """Load sharing for one static model, variant, tolerance and set of caps."""
+
+    def __init__(self, static_model, variant='full', tolerance=0.01, caps=None,
+                 solver='dual_newton'):
+        """
+        Set up the QP once.
+
+        variant: 'full' or 't1c7'; tolerance: fraction of |M_des| allowed per row;
+        caps: {muscle group: maximal activation in [0, 1]} ('scapular' names the three
+        scapular groups of spec section 6); solver: 'dual_newton' (the structured fast
+        path, with proxsuite whenever it does not converge) or 'proxqp' (proxsuite only).
+        """
+        if solver not in SOLVERS:
+            raise AllocatorInputError(f'unknown solver {solver!r}; use one of {SOLVERS}')
+        self.solver = solver
+        if variant not in VARIANTS:
+            raise AllocatorInputError(f'unknown variant {variant!r}; use one of '
+                                      f'{sorted(VARIANTS)}')
+        if not (np.isfinite(tolerance) and 0.0 < tolerance < 1.0):
+            raise AllocatorInputError(f'tolerance must be in (0, 1), got {tolerance}')
+        self.model = static_model
+        self.variant = variant
+        self.tolerance = float(tolerance)
+        self.upper = self._caps(caps or {})
+        rows = VARIANTS[variant] or slice(0, static_model.moment_arms.shape[1])
+        self.rows = np.arange(static_model.moment_arms.shape[1])[rows]
+        f0 = static_model.max_force / (static_model.sigma_max * static_model.pcsa)
+        # J = sum m (0.5 f0 x + f0^2 x^2): sigma_k / sigma_max = f0 x.
+        self.cost_linear = 0.5 * static_model.mass * f0
+        self.cost_quadratic = static_model.mass * f0 ** 2
+        self._scale = 1.0 / self.cost_quadratic.max()  # conditioning of the QP
+        self.matrix = (static_model.moment_arms * static_model.max_force[:, None]).T[self.rows]
+        self.load_map = static_model.load_map[self.rows]
+        self.passive = static_model.passive_moment[self.rows]
+        n, m = self.matrix.shape[1], self.matrix.shape[0]
+        self.qp = proxsuite.proxqp.dense.QP(n, 0, m, True)
+        self.qp.settings.eps_abs = SOLVER_TOLERANCE
+        self.qp.settings.eps_rel = 0.0
+        self.qp.settings.max_iter = 1000
+        # Without the duality-gap test proxsuite can stop early on these narrow bands with a
+        # cost 10 % above the optimum (seen against clarabel and daqp).
+        self.qp.settings.check_duality_gap = True
+        self.qp.settings.eps_duality_gap_abs = 1e-7
+        self.qp.settings.eps_duality_gap_rel = 0.0
+        self.qp.settings.verbose = False
+        hessian = np.diag(2.0 * self.cost_quadratic * self._scale)
+        lower, upper = self._band(np.zeros(6))
+        self.qp.init(hessian, self.cost_linear * self._scale, None, None, self.matrix, lower,
+                     upper, np.zeros(n), self.upper)
+        # Warm starting needs a previous result: solve once (proxsuite crashes otherwise).
+        self.qp.solve()
+        # WARM_START_WITH_PREVIOUS_RESULT returns 'solved' answers up to 14 % above the
+        # optimum on this problem (291 of 300 in a slowly varying sequence, checked against
+        # clarabel); COLD_START_WITH_PREVIOUS_RESULT (previous x, fresh proximal
+        # parameters) was right in 299 of 300 (benchmarks/allocator_speed.py).
+        self.qp.settings.initial_guess = PROXQP_GUESS
+        self.fast = BandedSeparableQP(2.0 * self.cost_quadratic * self._scale,
+                                      self.cost_linear * self._scale, self.matrix, self.upper)
+        self.last_solver = None
+
+    def _caps(self, caps):
+        groups = np.array(self.model.muscle_groups)
+        upper = np.ones(len(groups))
+        for group, cap in caps.items():
+            names = SCAPULAR_GROUPS if group == 'scapular' else (group,)
+            mask = np.isin(groups, names)
+            if not mask.any():
+                raise AllocatorInputError(f'unknown muscle group {group!r}')
+            if not (np.isfinite(cap) and 0.0 <= cap <= 1.0):
+                raise AllocatorInputError(f'cap for {group} must be in [0, 1], got {cap}')
+            upper[mask] = np.minimum(upper[mask], cap)
+        return upper
+
+    def desired_moments(self, load):
+        """Return M_des = N [F; M] over the enforced rows [N m]."""
+        return self.load_map @ load
+
+    def band_width(self, load):
+        """
+        Return the allowed |row residual| [N m] for `load`: tol |M_des|, floored.
+
+        |M_des| is the norm over all 21 joint moments in both variants, so that the T1-C7
+        variant is exactly the full problem with rows removed (its strength can only be
+        higher).
+        """
+        return max(self.tolerance * np.linalg.norm(self.model.load_map @ load),
+                   TOLERANCE_FLOOR)
+
+    def _band(self, load):
+        target = self.desired_moments(load) - self.passive
+        width = self.band_width(load)
+        return target - width, target + width
+
+    def residual(self, activation, load):
+        """Return max |R^T F + M_pas - M_des| over the enforced rows [N m]."""
+        return float(np.abs(self.matrix @ activation + self.passive
+                            - self.desired_moments(load)).max())
+
+    def cost(self, activation):
+        """Return the metabolic cost J [kg] of an activation vector."""
+        return float(self.cost_linear @ activation + self.cost_quadratic @ activation ** 2)
+
+    def _solved(self, activation, load):
+        return (self.qp.results.info.status == proxsuite.proxqp.PROXQP_SOLVED
+                and self.residual(activation, load) <= self.band_width(load)
+                + 10 * SOLVER_TOLERANCE)
+
+    def solve_qp(self, load):
+        """Solve the load-sharing QP for `load`; return (activation, solved?)."""
+        lower, upper = self._band(load)
+        if self.solver == 'dual_newton':
+            activation = self.fast.solve(lower, upper)
+            if activation is not None and self.residual(activation, load) <= (
+                    self.band_width(load) + 10 * SOLVER_TOLERANCE):
+                self.last_solver = 'dual_newton'
+                return activation, True
+            # No convergence (an infeasible load, or a hard case): proxsuite decides.
+            self.fast.lam[:] = 0.0
+        self.last_solver = 'proxqp'
+        activation, solved = self._solve_proxqp(lower, upper, load)
+        if not solved:
+            # Very narrow feasible sets (a load within 0.1 % of MVC) can defeat proxsuite's
+            # iteration limit; an interior-point method settles them.
+            activation, solved = self._solve_interior_point(lower, upper, load)
+        elif solved:
+            # proxsuite's row multipliers z (H x + g + C^T z = 0, same scaled cost as the fast
+            # path) are -lam: seed the fast path with them.
+            self.fast.lam = -np.asarray(self.qp.results.z[:len(lower)])
+        return activation, solved
+
+    def _solve_interior_point(self, lower, upper, load):
+        self.last_solver = 'clarabel'
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore')  # clarabel warns on the infeasible loads it sees
+            x = qpsolvers.solve_qp(
+                sparse.diags(2.0 * self.cost_quadratic * self._scale, format='csc'),
+                self.cost_linear * self._scale,
+                sparse.csc_matrix(np.vstack([self.matrix, -self.matrix])),
+                np.concatenate([upper, -lower]), lb=np.zeros(len(self.upper)),
+                ub=self.upper, solver='clarabel')
+        if x is None:
+            return np.zeros(len(self.upper)), False
+        activation = np.clip(x, 0.0, self.upper)
+        return activation, self.residual(activation, load) <= (self.band_width(load)
+                                                               + 10 * SOLVER_TOLERANCE)
+
+    def _solve_proxqp(self, lower, upper, load):
+        self.qp.update(l=lower, u=upper, update_preconditioner=False)
+        self.qp.solve()
+        activation = np.clip(self.qp.results.x, 0.0, self.upper)
+        solved = self._solved(activation, load)
+        if not solved:
+            # A failed solve leaves a poor warm start: start the next one cold.
+            self.qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.NO_INITIAL_GUESS
+            self.qp.solve()
+            self.qp.settings.initial_guess = PROXQP_GUESS
+            activation = np.clip(self.qp.results.x, 0.0, self.upper)
+            solved = self._solved(activation, load)
+        return activation, solved
+
+    def allocate(self, force, moment):
+        """
+        Return the Allocation for a head load (force [N], moment [N m] at the head COG).
+
+        Never raises for a load: bad input gives STATUS_INVALID, a load beyond the model's
+        strength STATUS_INFEASIBLE with the activations of the largest feasible fraction.
+        """
+        start = time.perf_counter()
+        try:
+            load = load_vector(force, moment)
+        except AllocatorInputError as error:
+            zeros = np.zeros(len(self.upper))
+            return Allocation(STATUS_INVALID, zeros, zeros, np.full(6, np.nan), 0.0, 0.0,
+                              float('nan'), float('nan'), time.perf_counter() - start,
+                              str(error))
+        activation, solved = self.solve_qp(load)
+        status, scale, message = STATUS_OK, 1.0, ''
+        if not solved:
+            scale = self.max_scale(load, upper_bound=1.0)
+            if scale is None:
+                zeros = np.zeros(len(self.upper))
+                return Allocation(STATUS_INFEASIBLE, zeros, zeros, load, 0.0, 0.0,
+                                  self.residual(zeros, load), self.band_width(load),
+                                  time.perf_counter() - start,
+                                  'not even the passive load can be balanced with these caps')
+            if scale >= 1.0 - 1e-9:
+                status, message = STATUS_SOLVER_ERROR, 'QP failed on a feasible load'
+            else:
+                status = STATUS_INFEASIBLE
+                message = (f"load beyond the model's strength: {scale:.1%} of it is the "
+                           f'largest feasible; activations are for {MVC_FRACTION:.1%} of that')
+            scaled = load * scale * MVC_FRACTION
+            activation, solved = self.solve_qp(scaled)
+            if not solved:
+                status, message = STATUS_SOLVER_ERROR, message + '; QP failed on the scaled load'
+            load_used = scaled
+        else:
+            load_used = load
+        return Allocation(status, activation, activation * self.model.max_force, load, scale,
+                          self.cost(activation), self.residual(activation, load_used),
+                          self.band_width(load_used), time.perf_counter() - start, message)
+
+    def max_scale(self, load, upper_bound=None):
+        """
+        Return the largest s (<= upper_bound) for which s * load is feasible, or None.
+
+        The exact method: one linear program in (x, s), maximize s subject to the banded
+        equilibrium rows (|A x + M_pas - s N w| <= s tol |N w|, floored) and the bounds.
+        """
+        load = load_vector(load[:3], load[3:])
+        direction = self.desired_moments(load)
+        width = self.tolerance * np.linalg.norm(self.model.load_map @ load)
+        n = self.matrix.shape[1]
+        # Rows: A x - s (d + width) <= -M_pas ; -A x + s (d - width) <= M_pas. The band is
+        # s tol |N w| without the floor (linear in s); at the loads where a limit is sought
+        # the floor (0.01 N m) is far below it.
+        a_ub = np.block([[self.matrix, -(direction + width)[:, None]],
+                         [-self.matrix, (direction - width)[:, None]]])
+        b_ub = np.concatenate([-self.passive, self.passive])
+        bounds = [(0.0, u) for u in self.upper] + [(0.0, upper_bound)]
+        cost = np.zeros(n + 1)
+        cost[-1] = -1.0
+        result = linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=bounds, method='highs')
+        if result.status != 0:
+            return None
+        return float(result.x[-1])
+
+    def feasible(self, load):
+        """Return True if `load` can be balanced (a feasibility LP, as the stepping method)."""
+        lower, upper = self._band(load)
+        result = linprog(np.zeros(self.matrix.shape[1]),
+                         A_ub=np.vstack([self.matrix, -self.matrix]),
+                         b_ub=np.concatenate([upper, -lower]),
+                         bounds=list(zip(np.zeros(len(self.upper)), self.upper)), method='highs')
+        return result.status == 0
+
+    def mvc(self, direction, method='exact', step=None):
+        """
+        Return (maximal load magnitude [N or N m], Allocation at that load) in `direction`.
+
+        direction: a name of MVC_DIRECTIONS or a 6-vector (normalized here). method 'exact':
+        the LP; 'stepping': raise the load by `step` (1 N, or 0.1 N m for pure moments, as
+        the paper) until it is no longer feasible, and return the last feasible load.
+        """
+        unit = self.unit_direction(direction)
+        if method == 'exact':
+            scale = self.max_scale(unit)
+            if scale is None:
+                return 0.0, self.allocate(np.zeros(3), np.zeros(3))
+        elif method == 'stepping':
+            step = step or (1.0 if np.linalg.norm(unit[:3]) > 0 else 0.1)
+            scale = 0.0
+            while self.feasible(unit * (scale + step)):
+                scale += step
+        else:
+            raise AllocatorInputError(f'unknown MVC method {method!r}')
+        at = unit * scale * MVC_FRACTION
+        return scale, self.allocate(at[:3], at[3:])
+
+    @staticmethod
+    def unit_direction(direction):
+        """Return the unit 6-vector of a named MVC direction or of a given load vector."""
+        if isinstance(direction, str):
+            if direction not in MVC_DIRECTIONS:
+                raise AllocatorInputError(f'unknown MVC direction {direction!r}; use one of '
+                                          f'{sorted(MVC_DIRECTIONS)}')
+            vector = np.array(MVC_DIRECTIONS[direction], dtype=float)
+        else:
+            vector = load_vector(np.asarray(direction)[:3], np.asarray(direction)[3:])
+        norm = np.linalg.norm(vector)
+        if norm == 0:
+            raise AllocatorInputError('MVC direction must not be zero')
+        return vector / norm

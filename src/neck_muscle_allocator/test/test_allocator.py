@@ -1,0 +1,177 @@
+"""Load sharing and MVC: KKT conditions, equilibrium, bounds, properties, bad input."""
+
+import dataclasses
+
+from neck_muscle_allocator import allocator
+from neck_muscle_allocator.allocator import AllocatorInputError, MuscleAllocator
+from neck_muscle_allocator.static_model import StaticModel
+import numpy as np
+import pytest
+
+LOADS = [np.array([30.0, 0.0, 0.0, 0.0, 0.0, 0.0]), np.array([-40.0, 20.0, 0.0, 0.0, 0.0, 0.0]),
+         np.array([10.0, -15.0, 5.0, 1.0, -0.5, 2.0]), np.zeros(6)]
+
+
+@pytest.fixture(scope='module')
+def model():
+    """Load the shipped static model."""
+    return StaticModel.load()
+
+
+@pytest.fixture(scope='module', params=['full', 't1c7'])
+def solver(request, model):
+    """One allocator per equilibrium variant."""
+    return MuscleAllocator(model, request.param)
+
+
+def kkt_violation(solver, x, load):
+    """
+    Return the largest violation of the KKT conditions of the load-sharing QP at x.
+
+    Multipliers are recovered independently of the solver: the row multipliers by least
+    squares on the free variables, then the bound multipliers from stationarity; reported:
+    stationarity on free variables, sign of bound and row multipliers, complementarity.
+    """
+    h = 2.0 * solver.cost_quadratic
+    g = solver.cost_linear
+    a = solver.matrix
+    lower, upper = solver._band(load)
+    w = a @ x
+    free = (x > 1e-7) & (x < solver.upper - 1e-7)
+    gradient = h * x + g
+    lam = np.linalg.lstsq(a[:, free].T, gradient[free], rcond=None)[0]
+    scale = np.abs(gradient).max()
+    violations = [np.abs(a[:, free].T @ lam - gradient[free]).max(initial=0.0) / scale]
+    reduced = gradient - a.T @ lam  # = bound multipliers: >= 0 at 0, <= 0 at the cap
+    at_zero = x <= 1e-7
+    at_cap = x >= solver.upper - 1e-7
+    violations.append(max(-reduced[at_zero].min(initial=0.0), 0.0) / scale)
+    violations.append(max(reduced[at_cap].max(initial=0.0), 0.0) / scale)
+    # Rows: lam > 0 only on the lower bound, < 0 only on the upper, 0 inside the band.
+    slack = 1e-5
+    on_lower = w <= lower + slack
+    on_upper = w >= upper - slack
+    violations.append(np.abs(lam[~on_lower & ~on_upper]).max(initial=0.0) / scale)
+    violations.append(max(-lam[on_lower & ~on_upper].min(initial=0.0), 0.0) / scale)
+    violations.append(max(lam[on_upper & ~on_lower].max(initial=0.0), 0.0) / scale)
+    return max(violations)
+
+
+@pytest.mark.parametrize('load', LOADS, ids=['flexion', 'ext_left', 'mixed', 'gravity'])
+def test_solution_satisfies_kkt_equilibrium_and_bounds(solver, load):
+    """Equilibrium rows within 1 % of |M_des| (or the floor), 0 <= x <= 1, KKT to 1e-4."""
+    result = solver.allocate(load[:3], load[3:])
+    assert result.status == allocator.STATUS_OK, result.message
+    x = result.activation
+    assert x.min() >= 0.0 and x.max() <= 1.0
+    assert result.residual <= result.tolerance + 1e-5
+    assert result.tolerance == pytest.approx(max(
+        0.01 * np.linalg.norm(solver.model.load_map @ load), allocator.TOLERANCE_FLOOR))
+    assert kkt_violation(solver, x, load) < 1e-4
+
+
+def test_fast_path_equals_proxsuite(model):
+    """The structured solver and proxsuite give the same optimum (cost to 1e-5 relative)."""
+    fast = MuscleAllocator(model, 'full', solver='dual_newton')
+    reference = MuscleAllocator(model, 'full', solver='proxqp')
+    for load in LOADS:
+        a = fast.allocate(load[:3], load[3:])
+        b = reference.allocate(load[:3], load[3:])
+        assert a.cost == pytest.approx(b.cost, rel=1e-5)
+        assert np.abs(a.activation - b.activation).max() < 1e-3
+
+
+def test_homogeneous_problem_scales_exactly(model):
+    """
+    Without gravity and the linear cost term, x(s w) = s x(w): the same pattern family.
+
+    With gravity (M_pas) and the linear term the pattern changes with s, as it should.
+    """
+    plain = dataclasses.replace(model, passive_moment=np.zeros_like(model.passive_moment))
+    solver = MuscleAllocator(plain, 'full')
+    solver.cost_linear[:] = 0.0
+    solver.fast.g = solver.cost_linear * solver._scale
+    solver.qp.update(g=solver.fast.g)
+    load = np.array([40.0, 10.0, 0.0, 0.0, 0.0, 1.0])
+    base = solver.allocate(load[:3], load[3:]).activation
+    for s in (0.5, 2.0):
+        scaled = solver.allocate(s * load[:3], s * load[3:]).activation
+        np.testing.assert_allclose(scaled, s * base, atol=1e-5)
+
+
+def _mirror_load(load):
+    return load * np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
+
+
+def test_mirrored_loads_give_mirrored_activations(solver):
+    """Left/right mirror image of the load -> _r and _l activations swap (1e-5)."""
+    names = solver.model.muscle_names
+    swap = [names.index(n[:-2] + ('_l' if n.endswith('_r') else '_r')) for n in names]
+    load = np.array([25.0, 30.0, 0.0, 0.5, 0.0, 1.5])
+    x = solver.allocate(load[:3], load[3:]).activation
+    y = solver.allocate(*np.split(_mirror_load(load), 2)).activation
+    np.testing.assert_allclose(y, x[swap], atol=1e-5)
+
+
+def test_load_beyond_strength_gives_closest_feasible(model):
+    """A load 5x MVC: INFEASIBLE, the largest feasible fraction, valid activations for it."""
+    solver = MuscleAllocator(model, 'full')
+    limit, _ = solver.mvc('flexion')
+    result = solver.allocate([5.0 * limit, 0.0, 0.0], [0.0, 0.0, 0.0])
+    assert result.status == allocator.STATUS_INFEASIBLE
+    assert result.feasible_scale == pytest.approx(0.2, rel=1e-3)
+    assert result.residual <= result.tolerance + 1e-5
+    assert 0.0 <= result.activation.min() and result.activation.max() <= 1.0
+
+
+@pytest.mark.parametrize('force, moment', [([np.nan, 0, 0], [0, 0, 0]),
+                                           ([0, 0, 0], [0, np.inf, 0]),
+                                           ([1, 2], [0, 0, 0]), (['a', 0, 0], [0, 0, 0])])
+def test_bad_loads_are_invalid_not_exceptions(model, force, moment):
+    """NaN, infinite, short or non-numeric loads -> STATUS_INVALID with a reason."""
+    result = MuscleAllocator(model, 'full').allocate(force, moment)
+    assert result.status == allocator.STATUS_INVALID
+    assert result.message
+
+
+def test_caps_hold(model):
+    """Scapular muscles capped at 30 % never exceed it; a cap of 0 switches them off."""
+    groups = np.array(model.muscle_groups)
+    scapular = np.isin(groups, allocator.SCAPULAR_GROUPS)
+    load = np.array([-150.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    for cap in (0.3, 0.0):
+        solver = MuscleAllocator(model, 'full', caps={'scapular': cap})
+        result = solver.allocate(load[:3], load[3:])
+        assert result.status == allocator.STATUS_OK
+        assert result.activation[scapular].max() <= cap + 1e-9
+
+
+def test_bad_settings_are_refused(model):
+    """Unknown variant, group, solver or a tolerance outside (0, 1) raise clearly."""
+    with pytest.raises(AllocatorInputError, match='variant'):
+        MuscleAllocator(model, 'c3')
+    with pytest.raises(AllocatorInputError, match='muscle group'):
+        MuscleAllocator(model, caps={'biceps': 0.5})
+    with pytest.raises(AllocatorInputError, match='solver'):
+        MuscleAllocator(model, solver='magic')
+    with pytest.raises(AllocatorInputError, match='tolerance'):
+        MuscleAllocator(model, tolerance=float('nan'))
+
+
+@pytest.mark.parametrize('direction', ['flexion', 'lateral_left', 'axial_rotation_right'])
+def test_exact_and_stepping_mvc_agree_to_the_step(solver, direction):
+    """The LP limit L and the stepping limit S satisfy 0 <= L - S < step (1 N or 0.1 N m)."""
+    exact, at_limit = solver.mvc(direction, 'exact')
+    stepped, _ = solver.mvc(direction, 'stepping')
+    step = 0.1 if direction.startswith('axial') else 1.0
+    assert 0.0 <= exact - stepped < step
+    assert at_limit.status == allocator.STATUS_OK
+    # Just above the limit nothing is feasible.
+    assert not solver.feasible(solver.unit_direction(direction) * exact * 1.001)
+
+
+def test_full_equilibrium_is_not_stronger_than_t1c7(model):
+    """Enforcing all 21 rows can only lower the strength (the paper's central finding)."""
+    full, simple = MuscleAllocator(model, 'full'), MuscleAllocator(model, 't1c7')
+    for direction in allocator.MVC_DIRECTIONS:
+        assert full.mvc(direction)[0] <= simple.mvc(direction)[0] + 1e-6

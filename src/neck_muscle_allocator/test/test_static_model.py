@@ -1,0 +1,96 @@
+"""The static model file: current, R against finite differences, N, and file errors."""
+
+import mujoco
+from neck_muscle_allocator import static_model
+from neck_muscle_allocator.static_model import StaticModel, StaticModelError
+from neck_sim.icr import STATIC_JOINTS
+from neck_sim.simulation import NeckModel
+import numpy as np
+import pytest
+
+
+@pytest.fixture(scope='module')
+def stored():
+    """Load the shipped static model."""
+    return StaticModel.load()
+
+
+@pytest.fixture(scope='module')
+def neck():
+    """Build the dynamic model it was derived from."""
+    return NeckModel()
+
+
+def test_shipped_file_matches_the_dynamic_model(stored, neck):
+    """The file's hash is the current model's: regenerate it when the model changes."""
+    assert stored.model_hash == static_model.model_hash(neck)
+    assert stored.moment_arms.shape == (258, 21)
+    assert len(stored.dof_names) == 21
+
+
+def _path_lengths(paths, rotated_sites):
+    return np.array([np.linalg.norm(np.diff(points, axis=0), axis=1).sum()
+                     for points in rotated_sites])
+
+
+def test_moment_arms_match_finite_differences_of_length(stored, neck):
+    """
+    R[k, j] = -dL_k / d(theta_j): rotate the bodies above joint j about its ICR.
+
+    An independent computation (path lengths only, no forces or cross products); agreement
+    to 1e-7 m.
+    """
+    data = mujoco.MjData(neck.model)
+    mujoco.mj_forward(neck.model, data)
+    paths = static_model.muscle_paths(neck, data)
+    above = static_model.above_sets(neck, STATIC_JOINTS)
+    delta = 1e-6
+    for j, joint in enumerate(stored.joint_names):
+        for axis in range(3):
+            lengths = []
+            for sign in (1.0, -1.0):
+                quat = np.zeros(4)
+                mujoco.mju_axisAngle2Quat(quat, np.eye(3)[axis], sign * delta)
+                rotation = np.zeros(9)
+                mujoco.mju_quat2Mat(rotation, quat)
+                rotation = rotation.reshape(3, 3)
+                moved = []
+                for points, bodies in paths:
+                    mask = np.isin(bodies, list(above[joint]))
+                    new = points.copy()
+                    new[mask] = (points[mask] - stored.icr[j]) @ rotation.T + stored.icr[j]
+                    moved.append(new)
+                lengths.append(_path_lengths(paths, moved))
+            numeric = -(lengths[0] - lengths[1]) / (2 * delta)
+            np.testing.assert_allclose(stored.moment_arms[:, 3 * j + axis], numeric, atol=1e-7,
+                                       err_msg=f'{joint} axis {axis}')
+
+
+def test_load_map_is_moment_transport(stored):
+    """N [0; M] = M at every joint; N [F; 0] = (p_cog - c_j) x F."""
+    moment = np.array([0.3, -1.2, 2.0])
+    np.testing.assert_allclose(stored.load_map @ np.r_[0, 0, 0, moment], np.tile(moment, 7))
+    force = np.array([10.0, -5.0, 3.0])
+    expected = np.concatenate([np.cross(stored.head_cog - c, force) for c in stored.icr])
+    np.testing.assert_allclose(stored.load_map @ np.r_[force, 0, 0, 0], expected)
+
+
+def test_gravity_flexes_every_joint(stored):
+    """M_pas: the head and neck weigh anterior of every ICR (positive flexion moments)."""
+    flexion = stored.passive_moment[1::3]
+    assert np.all(flexion > 0)
+    np.testing.assert_allclose(stored.passive_moment[0::3], 0.0, atol=1e-9)
+
+
+def test_round_trip_and_bad_files(stored, tmp_path):
+    """Saved and loaded again it is equal; missing or corrupt files give clear errors."""
+    path = tmp_path / 'model.npz'
+    stored.save(path)
+    again = StaticModel.load(path)
+    np.testing.assert_array_equal(again.moment_arms, stored.moment_arms)
+    assert again.muscle_names == stored.muscle_names
+    with pytest.raises(StaticModelError, match='not found'):
+        StaticModel.load(tmp_path / 'missing.npz')
+    (tmp_path / 'corrupt.npz').write_bytes(b'not a zip file')
+    with pytest.raises(StaticModelError, match='corrupt'):
+        StaticModel.load(tmp_path / 'corrupt.npz')
