@@ -15,6 +15,8 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>neck_msgs</exec_depend>
   <exec_depend>neck_sim</exec_depend>
+  <exec_depend>neck_muscle_allocator</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 

@@ -16,6 +16,7 @@ setup(
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
         # The project's parameter files live in config/ at the repository root.
         ('share/' + package_name + '/config', glob('../../config/*.yaml')),
+        ('share/' + package_name + '/config/protocols', glob('../../config/protocols/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -30,6 +31,8 @@ setup(
             'recorder = neck_bringup.recorder_node:main',
             'demo_talker = neck_bringup.demo_nodes:talker_main',
             'demo_listener = neck_bringup.demo_nodes:listener_main',
+            'validator = neck_bringup.validator_node:main',
+            'experiment = neck_bringup.experiment_node:main',
         ],
     },
 )

@@ -8,7 +8,7 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
-    package_data={package_name: ['data/*.csv', 'data/*.yaml', 'data/*.md']},
+    package_data={package_name: ['data/*.npz', 'data/*.csv', 'data/*.yaml', 'data/*.md']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -22,6 +22,7 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
+            'allocator = neck_muscle_allocator.allocator_node:main',
         ],
     },
 )

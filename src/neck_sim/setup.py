@@ -24,6 +24,7 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
+            'simulator = neck_sim.sim_node:main',
         ],
     },
 )

@@ -1,59 +1,196 @@
 """
-The README's main job: run the graph with a bag recorder, then summarise the bag.
+The README's main job: a bag-recorded validation run of the default model.
 
-Until the neck model and validator exist this runs the 258-segment transport graph of
-config/main_graph.yaml for `--duration` seconds, records /neck/muscle_activations under
-bags/, and checks that the bag holds what the talker sent.
+Starts config/validation_graph.yaml (simulator in isometric mode, allocator, validator with
+the bag recorder, experiment runner), plays the paper's protocol (config/protocols/
+paper.yaml: MVC and 50 % MVC in eight horizontal directions and axial rotation both ways),
+records every topic under bags/, then reads the bag back and writes a report (markdown,
+CSV and plots) of the static-vs-dynamic deviation per direction. It checks that, for every
+topic, the bag holds as many messages as its publishers sent.
+
+Exit code: 0 when the run completed and the bag is complete; 1 otherwise (2: bad input).
 """
 
 import argparse
 import datetime
+import io
+import json
 import os
 import pathlib
+import re
 import sys
 
 from neck_bringup import bag_tools
 from neck_bringup.runner import GraphRunner, load_graph, RunnerError
 
 REPO = pathlib.Path(os.environ.get('NECK_REPO', pathlib.Path.cwd()))
+PUBLISHED = re.compile(r'^\[(?P<node>[^\]]+)\] (?P<who>[\w]+): published (?P<json>\{.*\})')
+
+
+class Tee(io.TextIOBase):
+    """Write to a stream and keep every line (the nodes' prefixed output)."""
+
+    def __init__(self, stream):
+        """Forward to `stream`."""
+        self.stream = stream
+        self.lines = []
+
+    def write(self, text):
+        """Forward and remember `text`."""
+        self.stream.write(text)
+        self.lines.extend(text.splitlines())
+        return len(text)
+
+    def flush(self):
+        """Flush the forwarded stream."""
+        self.stream.flush()
+
+
+def published_counts(lines):
+    """Return {topic: messages sent} summed over the nodes' 'published {...}' lines."""
+    totals = {}
+    for line in lines:
+        match = PUBLISHED.match(line)
+        if match:
+            for topic, count in json.loads(match['json']).items():
+                totals[topic] = totals.get(topic, 0) + count
+    return totals
+
+
+def completeness(bag, lines):
+    """Return rows (topic, sent, recorded, ok) comparing publishers' counts with the bag."""
+    recorded = bag_tools.topic_counts(bag)
+    rows = []
+    for topic, sent in sorted(published_counts(lines).items()):
+        rows.append((topic, sent, recorded.get(topic, 0), recorded.get(topic, 0) == sent))
+    return rows
+
+
+def comparisons(bag):
+    """Return the steady-state comparisons of a bag as dicts, in order."""
+    rows = []
+    for _, _, msg in bag_tools.read_messages(bag, topics=['/neck/steady_state_comparison']):
+        def vec(w):
+            return [w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z]
+        rows.append({'label': msg.label, 'requested': vec(msg.requested_load),
+                     'static': vec(msg.static_model_load), 'measured': vec(msg.measured_load),
+                     'relative_deviation': msg.relative_deviation,
+                     'relative_force_deviation': msg.relative_force_deviation,
+                     'relative_moment_deviation': msg.relative_moment_deviation,
+                     'settled': msg.settled, 'settling_time': msg.settling_time,
+                     'passed': msg.passed, 'tolerance': msg.tolerance, 'note': msg.note})
+    return rows
+
+
+def final_per_label(rows):
+    """Return the last comparison of each protocol step label (the settled answer)."""
+    result = {}
+    for row in rows:
+        result[row['label']] = row
+    return result
+
+
+def write_report(out, rows, complete, protocol):
+    """Write report.md, comparisons.csv and deviation.png into `out`; return the text."""
+    out.mkdir(parents=True, exist_ok=True)
+    final = final_per_label(rows)
+    lines = [f'# Validation run: {protocol}', '',
+             'Static model vs dynamic model, steady-state isometric head load '
+             '(de Bruijn et al. 2016, section 7). Loads in N (N m for axial rotation).', '',
+             '| step | requested | static model | dynamic model | deviation | settled (s) | '
+             'pass | note |', '|---|---|---|---|---|---|---|---|']
+    for label, row in final.items():
+        axis = 5 if label.startswith('axial') else None
+
+        def magnitude(v):
+            return abs(v[axis]) if axis else (v[0] ** 2 + v[1] ** 2) ** 0.5
+        lines.append(f'| {label} | {magnitude(row["requested"]):.1f} | '
+                     f'{magnitude(row["static"]):.1f} | {magnitude(row["measured"]):.1f} | '
+                     f'{row["relative_deviation"]:.2%} | '
+                     f'{row["settling_time"]:.2f}{"" if row["settled"] else " (not)"} | '
+                     f'{"yes" if row["passed"] else "NO"} | {row["note"]} |')
+    deviations = [r['relative_deviation'] for r in final.values()
+                  if r['relative_deviation'] == r['relative_deviation']]
+    if deviations:
+        lines += ['', f'Largest deviation: {max(deviations):.2%} (target < 5 %, the paper '
+                  'reached < 11 %); mean {:.2%}.'.format(sum(deviations) / len(deviations))]
+    lines += ['', '## Bag completeness', '', '| topic | sent | in bag | ok |', '|---|---|---|---|']
+    lines += [f'| {t} | {s} | {r} | {"yes" if ok else "NO"} |' for t, s, r, ok in complete]
+    text = '\n'.join(lines) + '\n'
+    (out / 'report.md').write_text(text)
+    with open(out / 'comparisons.csv', 'w') as handle:
+        handle.write('label,relative_deviation,relative_force_deviation,'
+                     'relative_moment_deviation,settled,settling_time_s,passed,note\n')
+        for row in rows:
+            handle.write(f'{row["label"]},{row["relative_deviation"]:.6f},'
+                         f'{row["relative_force_deviation"]:.6f},'
+                         f'{row["relative_moment_deviation"]:.6f},{int(row["settled"])},'
+                         f'{row["settling_time"]:.4f},{int(row["passed"])},'
+                         f'"{row["note"]}"\n')
+    if final:
+        import matplotlib
+        matplotlib.use('Agg')
+        from matplotlib import pyplot
+        figure, axes = pyplot.subplots(figsize=(10, 4))
+        labels = list(final)
+        axes.bar(range(len(labels)), [100 * final[k]['relative_deviation'] for k in labels])
+        axes.axhline(5.0, color='k', linestyle='--', label='target 5 %')
+        axes.axhline(11.0, color='r', linestyle=':', label='de Bruijn 2016: < 11 %')
+        axes.set_xticks(range(len(labels)), labels, rotation=60, ha='right', fontsize=8)
+        axes.set_ylabel('|dynamic - static| along the request (%)')
+        axes.legend()
+        figure.tight_layout()
+        figure.savefig(out / 'deviation.png', dpi=110)
+        pyplot.close(figure)
+    return text
 
 
 def main(argv=None):
-    """Run the graph, record, summarise; return 0 when the bag is complete."""
+    """Run the validation graph with a protocol, then check and report the bag."""
     parser = argparse.ArgumentParser(description=__doc__.strip().split('\n')[0])
-    parser.add_argument('--graph', default=str(REPO / 'config' / 'main_graph.yaml'))
-    parser.add_argument('--duration', type=float, default=10.0, help='[s] wall-clock run time')
+    parser.add_argument('--graph', default=str(REPO / 'config' / 'validation_graph.yaml'))
+    parser.add_argument('--protocol', default=str(REPO / 'config' / 'protocols' / 'paper.yaml'))
+    parser.add_argument('--timeout', type=float, default=1800.0,
+                        help='[s] wall-clock limit of the run')
     parser.add_argument('--bag', help='bag folder (default: bags/main_<time>)')
+    parser.add_argument('--report', help='report folder (default: <bag>_report)')
     args = parser.parse_args(argv)
     stamp = datetime.datetime.now().strftime('%Y%m%d_%H%M%S')
     bag = pathlib.Path(args.bag or REPO / 'bags' / f'main_{stamp}').resolve()
+    report = pathlib.Path(args.report or f'{bag}_report').resolve()
     bag.parent.mkdir(parents=True, exist_ok=True)
+    protocol = pathlib.Path(args.protocol).resolve()
     try:
         specs = load_graph(args.graph)
         for spec in specs:
-            if spec.executable == 'recorder':
+            if spec.executable == 'validator':
                 spec.param_overrides.append(f'output:={bag}')
-        runner = GraphRunner(specs)
+            if spec.executable == 'experiment':
+                spec.param_overrides.append(f'protocol_file:={protocol}')
+        tee = Tee(sys.stdout)
+        runner = GraphRunner(specs, out=tee)
     except RunnerError as error:
         print(f'main_job: error: {error}', file=sys.stderr)
         return 2
-    print(f'main_job: running {args.graph} for {args.duration:g} s, recording {bag}')
-    code = runner.run_until_signal(duration=args.duration)
-    if code != 0:
-        print(f'main_job: graph ended with exit code {code}', file=sys.stderr)
-        return code
-    counts = bag_tools.topic_counts(bag)
-    print('main_job: bag contents:')
-    for topic, count in sorted(counts.items()):
-        print(f'  {topic}: {count} messages')
-    arrays = bag_tools.bag_to_arrays(bag, topics=['/neck/muscle_activations'])
-    activations = arrays.get('/neck/muscle_activations', {}).get('activation')
-    if activations is None or len(activations) == 0:
-        print('main_job: no activations recorded', file=sys.stderr)
+    print(f'main_job: {protocol.name} on {args.graph}, recording {bag}', flush=True)
+    code = runner.run_until_signal(duration=args.timeout)
+    if not any('experiment: protocol complete' in line for line in tee.lines):
+        print(f'main_job: the protocol did not complete (runner exit {code})', file=sys.stderr)
         return 1
-    print(f'main_job: activation array {activations.shape[0]} x {activations.shape[1]}, '
-          f'range {activations.min():.3f}..{activations.max():.3f}')
-    return 0
+    try:
+        complete = completeness(bag, tee.lines)
+        rows = comparisons(bag)
+    except bag_tools.BagError as error:
+        print(f'main_job: {error}', file=sys.stderr)
+        return 1
+    text = write_report(report, rows, complete, protocol.stem)
+    print(text)
+    print(f'main_job: report in {report}')
+    lost = [row for row in complete if not row[3]]
+    if lost:
+        print(f'main_job: messages lost: {lost}', file=sys.stderr)
+        return 1
+    return 0 if code == 0 else 1
 
 
 if __name__ == '__main__':

@@ -37,9 +37,9 @@ def message_class(type_name):
 class Recorder(Node):
     """Subscribe to the configured topics (or all) and write every message to a bag."""
 
-    def __init__(self):
+    def __init__(self, node_name='recorder'):
         """Declare parameters, open the bag and subscribe."""
-        super().__init__('recorder')
+        super().__init__(node_name)
         self.declare_parameter('output', 'bags/recording', ParameterDescriptor(
             description='bag folder to create (must not exist)', read_only=True))
         self.declare_parameter('storage', 'sqlite3', ParameterDescriptor(
@@ -103,13 +103,23 @@ class Recorder(Node):
 
 def main(args=None):
     """Run the recorder until SIGINT/SIGTERM, then drain, close the bag and report."""
+    run_recording_node(Recorder, args=args)
+
+
+def run_recording_node(node_class, args=None):
+    """
+    Run a Recorder (or a subclass) until SIGINT/SIGTERM, then drain, close and report.
+
+    On a signal the node stops taking new work, delivered messages are drained, the bag is
+    closed and the counts printed; a subclass's `report()` is called last.
+    """
     stop = []
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, lambda *_: stop.append(1))
     signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
     node = None
     try:
-        node = Recorder()
+        node = node_class()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while not stop:
@@ -124,6 +134,8 @@ def main(args=None):
                 before, idle_since = now, time.monotonic()
         counts = node.close()
         print('recorder: recorded ' + json.dumps(counts, sort_keys=True), flush=True)
+        if hasattr(node, 'report'):
+            node.report()
     except Exception as error:  # report and exit non-zero; the bag is closed if it was open
         print(f'recorder: error: {error}', flush=True)
         if node is not None:

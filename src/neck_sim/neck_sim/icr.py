@@ -112,8 +112,8 @@ def estimate_icrs(positions, rotations, body_ids):
 
 def body_centres(data_dir=DATA_DIR):
     """Return {vertebra: geometric centre of its body, in its own body frame [m]}."""
-    rows = read_table(data_dir / 'vertebra_landmarks.csv', ['body', 'vertebra', 'landmark',
-                                                             'x', 'y', 'z'])
+    rows = read_table(data_dir / 'vertebra_landmarks.csv',
+                      ['body', 'vertebra', 'landmark', 'x', 'y', 'z'])
     return {row['vertebra']: np.array([float(row[a]) for a in 'xyz'])
             for row in rows if row['landmark'] == 'body' and row['vertebra'] != 'T2'}
 

@@ -147,8 +147,8 @@ def build_mjcf(data, tables, timestep=1e-3, integrator='implicitfast', include_m
     data: NeckModelData (bodies, meshes); tables: ModelTables (muscle segments, ligaments,
     facets), each element a spatial tendon through sites fixed to the bodies; timestep [s].
     Every element is named; defaults classes set joint damping and visuals. The skull has a
-    weld to the world ('head_fixture', anchored at the head COG), off unless the isometric
-    mode switches it on.
+    weld to the world ('head_fixture', anchored at the head COG) for the isometric mode of
+    de Bruijn et al. 2016 section 7 (skull rigidly fixed), off unless switched on.
     """
     root = ElementTree.Element('mujoco', model='neck')
     ElementTree.SubElement(root, 'compiler', angle='radian', autolimits='true',

@@ -86,6 +86,7 @@ class NeckModel:
         self.ligament_slack = np.array([lig.slack_strain for lig in ligaments])
         self.facet_gap = np.array([f.gap for f in self.tables.facets])
         self.intervertebral = IntervertebralLaws()
+        self.neck_dofs = slice(0, 48)
         self.base_dof_damping = self.model.dof_damping.copy()
         self.base_tendon_damping = self.model.tendon_damping.copy()
         self.dof_names = [mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_JOINT,
@@ -183,7 +184,7 @@ class NeckSimulation:
 
     def set_fixture(self, fixed):
         """
-        Weld the skull to the world in its neutral pose (isometric mode) or free it.
+        Weld the skull to the fixture in its neutral pose (isometric mode) or free it.
 
         The weld's reference is the neutral (qpos0) pose, as in the paper's isometric
         protocol, which starts from neutral; switch it on after reset().
@@ -205,8 +206,9 @@ class NeckSimulation:
             # f(q + dt v'). Velocity terms vanish at rest, so equilibria are unchanged.
             dt = self.model.opt.timestep
             m = self.model
-            m.dof_damping[:] = (self.neck.base_dof_damping
-                                + dt * self.neck.intervertebral.stiffness(d.qpos))
+            neck = self.neck.neck_dofs
+            m.dof_damping[neck] = (self.neck.base_dof_damping[neck]
+                                   + dt * self.neck.intervertebral.stiffness(d.qpos[neck]))
             # The muscles' force-velocity dependence is a damping b = dT/dv: MuJoCo treats it
             # implicitly as tendon damping, which adds the tension b v itself, so b v is
             # taken out of the applied tension to count it once.
@@ -220,8 +222,9 @@ class NeckSimulation:
             tension[muscle] -= damping[muscle] * d.ten_velocity[muscle]
             # mj_step1 computed the damping forces with the old coefficients: redo them.
             mujoco.mj_passive(m, d)
-        d.qfrc_applied[:] = (self.neck.intervertebral.generalized_force(d.qpos)
-                             - self.neck.tendon_transpose_product(d.ten_J, tension))
+        d.qfrc_applied[:] = -self.neck.tendon_transpose_product(d.ten_J, tension)
+        d.qfrc_applied[self.neck.neck_dofs] += self.neck.intervertebral.generalized_force(
+            d.qpos[self.neck.neck_dofs])
 
     def step(self, count=1):
         """Advance `count` steps; raise SimulationError if the state goes non-finite."""
@@ -255,16 +258,16 @@ class NeckSimulation:
 
     def joint_rotations(self):
         """Return the 8 x 3 rotations [rad] (rx, ry, rz) of the intervertebral joints."""
-        return self.data.qpos.reshape(8, 6)[:, 3:].copy()
+        return self.data.qpos[self.neck.neck_dofs].reshape(8, 6)[:, 3:].copy()
 
     def fixture_wrench(self):
         """
         Return the load the head exerts on the fixture (force [N], moment [N m]) at the COG.
 
-        World frame (= T1 frame). Valid in isometric mode. The weld's generalized force
-        qfrc_constraint equals J^T w for the wrench w it applies to the skull at the COG
-        (J: the skull's 6 x nv Jacobian there), so w is recovered by least squares; this is
-        exact whatever MuJoCo's internal weld parametrization, and independent of it.
+        World frame (= T1 frame). Valid in isometric mode. The weld's generalized force on the
+        neck DOFs equals J^T w for the wrench w it applies to the skull at the COG (J: the
+        skull's 6 x 48 Jacobian there), so w is recovered by least squares, independent of
+        MuJoCo's internal weld parametrization.
         """
         m, d = self.model, self.data
         if not d.eq_active[self.neck.fixture_id]:
@@ -272,5 +275,7 @@ class NeckSimulation:
         jacp = np.zeros((3, m.nv))
         jacr = np.zeros((3, m.nv))
         mujoco.mj_jacSite(m, d, jacp, jacr, self.neck.head_cog_site)
-        wrench = np.linalg.lstsq(np.vstack([jacp, jacr]).T, d.qfrc_constraint, rcond=None)[0]
+        neck = self.neck.neck_dofs
+        wrench = np.linalg.lstsq(np.vstack([jacp, jacr])[:, neck].T, d.qfrc_constraint[neck],
+                                 rcond=None)[0]
         return -wrench[:3], -wrench[3:]

@@ -1,0 +1,36 @@
+# Parameters of the validation graph (config/validation_graph.yaml).
+neck_simulator:
+  ros__parameters:
+    timestep: 0.001          # [s] implicitfast; equal to RK4 at 2e-5 s (benchmarks/sim_speed.py)
+    publish_rate: 100.0      # [Hz of simulated time]
+    real_time_factor: 0.0    # 0: as fast as possible (validation runs); 1.0 for real time
+    mode: isometric          # skull welded at the head COG (de Bruijn et al. 2016, sec. 7)
+    start_paused: true       # the experiment resumes it once the recorder listens
+neck_muscle_allocator:
+  ros__parameters:
+    variant: full
+    tolerance: 0.01          # each equilibrium row within 1 % of |M_des|
+    solver: dual_newton
+    caps: ['']
+validator:
+  ros__parameters:
+    output: bags/validation  # set per run by the main job
+    storage: sqlite3
+    tolerance: 0.05          # pass threshold on the relative deviation (target < 5 %)
+    window: 0.1              # [s] steady-state window
+    max_wait: 1.0            # [s] the paper's 1 s settling time
+    gap_timeout: 0.5         # [s]
+    topics:
+      - /clock:rosgraph_msgs/msg/Clock
+      - /joint_states:sensor_msgs/msg/JointState
+      - /neck/head_wrench:geometry_msgs/msg/WrenchStamped
+      - /neck/desired_head_load:geometry_msgs/msg/WrenchStamped
+      - /neck/muscle_activations:neck_msgs/msg/MuscleActivations
+      - /neck/experiment_step:std_msgs/msg/String
+      - /neck/steady_state_comparison:neck_msgs/msg/SteadyStateComparison
+      - /neck/sim_events:std_msgs/msg/String
+experiment:
+  ros__parameters:
+    protocol_file: config/protocols/paper.yaml   # set per run by the main job
+    simulator: /neck_simulator
+    recorder: validator

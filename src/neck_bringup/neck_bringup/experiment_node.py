@@ -1,0 +1,208 @@
+"""
+The experiment runner: plays a protocol (neck_bringup.experiment) onto the graph.
+
+1. Waits until the simulator's services, the MVC service and the validator (which records the
+   bag) are up, so that no message of the run is published before the recorder listens.
+2. Resolves 'direction + fraction' steps with /neck/compute_mvc.
+3. Resumes the (paused) simulator and plays the steps in simulated time (/clock): each step
+   publishes its label on /neck/experiment_step and its load on /neck/desired_head_load.
+4. After the last hold it pauses the simulator, prints its counts and exits, which ends the
+   graph when the runner has exit_shuts_down set for it.
+"""
+
+import json
+import sys
+import time
+
+from geometry_msgs.msg import WrenchStamped
+from neck_bringup.experiment import load_protocol, ProtocolError
+from neck_msgs.msg import MuscleActivations
+from neck_msgs.srv import ComputeMvc
+from neck_muscle_allocator.allocator import MVC_DIRECTIONS
+from rcl_interfaces.msg import ParameterDescriptor
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+
+LOSSLESS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
+                      reliability=ReliabilityPolicy.RELIABLE)
+STARTUP_TIMEOUT = 60.0  # [s] wall clock
+
+
+class ExperimentRunner(Node):
+    """Play one protocol; `done` is set when it has finished (or failed)."""
+
+    def __init__(self):
+        """Load the protocol and create the clients and publishers."""
+        super().__init__('experiment')
+        self.declare_parameter('protocol_file', '', ParameterDescriptor(
+            description='protocol YAML (neck_bringup.experiment)', read_only=True))
+        self.declare_parameter('simulator', '/neck_simulator', ParameterDescriptor(
+            description='name of the simulator node (its ~/resume and ~/pause)',
+            read_only=True))
+        self.declare_parameter('recorder', 'validator', ParameterDescriptor(
+            description='node that records the bag; the run starts when it is up',
+            read_only=True))
+        self.protocol = load_protocol(self.get_parameter('protocol_file').value)
+        simulator = self.get_parameter('simulator').value
+        self.resume = self.create_client(Trigger, f'{simulator}/resume')
+        self.pause = self.create_client(Trigger, f'{simulator}/pause')
+        self.mvc = self.create_client(ComputeMvc, '/neck/compute_mvc')
+        self.load_pub = self.create_publisher(WrenchStamped, '/neck/desired_head_load',
+                                              LOSSLESS)
+        self.step_pub = self.create_publisher(String, '/neck/experiment_step', LOSSLESS)
+        self.bad_pub = self.create_publisher(MuscleActivations, '/neck/muscle_activations',
+                                             LOSSLESS)
+        self.published = {'/neck/desired_head_load': 0, '/neck/experiment_step': 0,
+                          '/neck/muscle_activations': 0}
+        self.create_subscription(Clock, '/clock', self._on_clock, LOSSLESS)
+        self.now = None
+        self.index = -1
+        self.step_end = None
+        self.burst_left = 0
+        self.done = False
+        self.failed = ''
+        self.mvc_values = {}
+
+    def wait_ready(self, executor):
+        """Block (spinning) until services and the recorder are up; resolve MVC loads."""
+        deadline = time.monotonic() + STARTUP_TIMEOUT
+        recorder = self.get_parameter('recorder').value
+        while time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+            services = all(c.service_is_ready() for c in (self.resume, self.pause, self.mvc))
+            if services and recorder in self.get_node_names():
+                break
+        else:
+            raise RuntimeError('simulator, allocator or recorder did not come up in '
+                               f'{STARTUP_TIMEOUT:g} s')
+        # The recorder subscribes to its topics in its constructor; give discovery a moment
+        # to match them with this node's publishers.
+        settle_until = time.monotonic() + 1.0
+        while time.monotonic() < settle_until:
+            executor.spin_once(timeout_sec=0.05)
+        for step in self.protocol.steps:
+            if step.direction and step.direction not in self.mvc_values:
+                self.mvc_values[step.direction] = self._compute_mvc(executor, step.direction)
+            if step.direction:
+                limit, unit = self.mvc_values[step.direction]
+                step.load = [step.fraction * limit * u for u in unit]
+        self.get_logger().info('MVC (exact, ' + self.protocol.variant + '): ' + ', '.join(
+            f'{d} {v[0]:.1f}' for d, v in self.mvc_values.items()))
+
+    def _compute_mvc(self, executor, direction):
+        if direction not in MVC_DIRECTIONS:
+            raise ProtocolError(f'unknown direction {direction!r}')
+        unit = MVC_DIRECTIONS[direction]
+        request = ComputeMvc.Request()
+        d = request.direction
+        d.force.x, d.force.y, d.force.z, d.torque.x, d.torque.y, d.torque.z = unit
+        request.variant = self.protocol.variant
+        request.method = 'exact'
+        future = self.mvc.call_async(request)
+        executor.spin_until_future_complete(future, timeout_sec=30.0)
+        response = future.result()
+        if response is None or not response.success:
+            raise RuntimeError(f'MVC for {direction} failed: '
+                               f'{getattr(response, "message", "no answer")}')
+        return response.max_scale, unit
+
+    def start(self, executor):
+        """Resume the simulator: the protocol starts at the next /clock."""
+        future = self.resume.call_async(Trigger.Request())
+        executor.spin_until_future_complete(future, timeout_sec=10.0)
+        if future.result() is None:
+            raise RuntimeError('simulator did not resume')
+
+    def _publish_load(self, load, stamp):
+        msg = WrenchStamped()
+        msg.header.stamp = stamp
+        msg.header.frame_id = 'head_cog'
+        w = msg.wrench
+        w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z = (
+            float(v) for v in load)
+        self.load_pub.publish(msg)
+        self.published['/neck/desired_head_load'] += 1
+
+    def _on_clock(self, msg):
+        if self.done or self.protocol is None:
+            return
+        self.now = msg.clock.sec + 1e-9 * msg.clock.nanosec
+        if self.step_end is None:
+            self.step_end = self.now + self.protocol.settle
+            self.step_pub.publish(String(data='settle'))
+            self.published['/neck/experiment_step'] += 1
+            self._publish_load([0.0] * 6, msg.clock)
+            return
+        if self.burst_left > 0:
+            step = self.protocol.steps[self.index]
+            ticks_left = max(1, round((self.step_end - self.now) * 100.0))
+            count = -(-self.burst_left // ticks_left)
+            for _ in range(min(count, self.burst_left)):
+                self._publish_load(step.load, msg.clock)
+            self.burst_left -= min(count, self.burst_left)
+        if self.now < self.step_end - 1e-9:
+            return
+        self.index += 1
+        if self.index >= len(self.protocol.steps):
+            self.done = True
+            return
+        step = self.protocol.steps[self.index]
+        self.step_end = self.now + step.hold
+        self.step_pub.publish(String(data=step.label))
+        self.published['/neck/experiment_step'] += 1
+        print(f'experiment: [{self.index + 1}/{len(self.protocol.steps)}] t = {self.now:.2f} s '
+              f'{step.label}', flush=True)
+        if step.bad_activations:
+            bad = MuscleActivations()
+            bad.header.stamp = msg.clock
+            bad.name = [f'segment_{i}' for i in range(step.bad_activations)]
+            bad.activation = [0.1] * step.bad_activations
+            bad.force = [0.0] * step.bad_activations
+            self.bad_pub.publish(bad)
+            self.published['/neck/muscle_activations'] += 1
+        if step.load is not None:
+            self._publish_load(step.load, msg.clock)
+            self.burst_left = step.burst - 1
+
+    def finish(self, executor):
+        """Pause the simulator and print the counts."""
+        future = self.pause.call_async(Trigger.Request())
+        executor.spin_until_future_complete(future, timeout_sec=10.0)
+        print('experiment: published ' + json.dumps(self.published, sort_keys=True),
+              flush=True)
+
+
+def main(args=None):
+    """Run one protocol and exit (0 when it completed)."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = ExperimentRunner()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        node.wait_ready(executor)
+        node.start(executor)
+        while rclpy.ok() and not node.done:
+            executor.spin_once(timeout_sec=0.1)
+        node.finish(executor)
+        print('experiment: protocol complete', flush=True)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 130
+    except (ProtocolError, RuntimeError) as error:
+        print(f'experiment: error: {error}', file=sys.stderr, flush=True)
+        code = 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

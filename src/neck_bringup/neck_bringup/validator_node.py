@@ -1,0 +1,161 @@
+"""
+The validator node: static vs dynamic steady-state head loads, and the run's bag.
+
+It is a Recorder (every configured topic goes into the bag, raw, with the bag tools) that
+also watches /neck/experiment_step (std_msgs/String labels), /neck/desired_head_load,
+/neck/muscle_activations and /neck/head_wrench. After each activation change it waits for
+the isometric head load to settle (neck_bringup.validation.SteadyStateDetector, in simulated
+time) and publishes neck_msgs/SteadyStateComparison on /neck/steady_state_comparison:
+requested load, the static model's load for the applied activations, the measured load and
+their deviations. A desired load that gets no activations within `gap_timeout` (e.g. the
+allocator is down) is reported as a gap; an INFEASIBLE answer is compared against its
+scaled load and noted.
+"""
+
+import json
+
+from geometry_msgs.msg import Wrench, WrenchStamped
+from neck_bringup import validation
+from neck_bringup.recorder_node import Recorder, run_recording_node
+from neck_msgs.msg import MuscleActivations, SteadyStateComparison
+from neck_muscle_allocator.static_model import STATIC_MODEL_FILE, StaticModel
+import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+
+LOSSLESS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
+                      reliability=ReliabilityPolicy.RELIABLE)
+
+
+def stamp_seconds(stamp):
+    """Return a builtin_interfaces/Time as float seconds."""
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
+def wrench_vector(wrench):
+    """Return [fx, fy, fz, mx, my, mz] of a geometry_msgs/Wrench."""
+    return np.array([wrench.force.x, wrench.force.y, wrench.force.z,
+                     wrench.torque.x, wrench.torque.y, wrench.torque.z])
+
+
+def to_wrench(vector):
+    """Return a geometry_msgs/Wrench of a 6-vector."""
+    wrench = Wrench()
+    (wrench.force.x, wrench.force.y, wrench.force.z, wrench.torque.x, wrench.torque.y,
+     wrench.torque.z) = (float(v) for v in vector)
+    return wrench
+
+
+class Validator(Recorder):
+    """Record the run and compare steady-state head loads with the static model."""
+
+    def __init__(self):
+        """Declare the validation parameters on top of the recorder's."""
+        super().__init__('validator')
+        self.declare_parameter('static_model_file', str(STATIC_MODEL_FILE), ParameterDescriptor(
+            description='static model .npz the allocator uses', read_only=True))
+        self.declare_parameter('tolerance', 0.05, ParameterDescriptor(
+            description='[-] pass threshold on the relative deviation along the request'))
+        self.declare_parameter('window', 0.1, ParameterDescriptor(
+            description='[s] steady-state window (simulated time)', read_only=True))
+        self.declare_parameter('max_wait', 1.0, ParameterDescriptor(
+            description='[s] longest wait for steady state (simulated time)', read_only=True))
+        self.declare_parameter('gap_timeout', 0.5, ParameterDescriptor(
+            description='[s] simulated time without activations after a load = a gap',
+            read_only=True))
+        self.static = StaticModel.load(self.get_parameter('static_model_file').value)
+        self.detector = validation.SteadyStateDetector(self.get_parameter('window').value,
+                                                       self.get_parameter('max_wait').value)
+        self.gap_timeout = self.get_parameter('gap_timeout').value
+        self.label = ''
+        self.requested = np.zeros(6)
+        self.request_time = None  # sim time of a load still waiting for activations
+        self.activation = None
+        self.static_load = np.zeros(6)
+        self.note = ''
+        self.now = 0.0
+        self.comparisons = 0
+        self.published = {'/neck/steady_state_comparison': 0}
+        self.comparison_pub = self.create_publisher(
+            SteadyStateComparison, '/neck/steady_state_comparison', LOSSLESS)
+        self.create_subscription(String, '/neck/experiment_step', self._on_step, LOSSLESS)
+        self.create_subscription(WrenchStamped, '/neck/desired_head_load', self._on_request,
+                                 LOSSLESS)
+        self.create_subscription(MuscleActivations, '/neck/muscle_activations',
+                                 self._on_activations, LOSSLESS)
+        self.create_subscription(WrenchStamped, '/neck/head_wrench', self._on_wrench, LOSSLESS)
+
+    def _on_step(self, msg):
+        self.label = msg.data
+
+    def _on_request(self, msg):
+        self.requested = wrench_vector(msg.wrench)
+        self.request_time = self.now
+
+    def _on_activations(self, msg):
+        self.request_time = None
+        if msg.status in (MuscleActivations.STATUS_INVALID_INPUT,
+                          MuscleActivations.STATUS_SOLVER_ERROR):
+            self.note = f'status {msg.status}: {msg.status_message}'
+            return
+        index = {name: i for i, name in enumerate(msg.name)}
+        try:
+            self.activation = np.array([msg.activation[index[n]]
+                                        for n in self.static.muscle_names])
+        except (KeyError, IndexError):
+            self.note = 'activations do not match the static model'
+            return
+        self.note = ('INFEASIBLE: ' + msg.status_message
+                     if msg.status == MuscleActivations.STATUS_INFEASIBLE else '')
+        self.static_load = validation.static_model_load(wrench_vector(msg.requested_head_load),
+                                                        msg.feasible_scale)
+        self.detector.restart(self.now)
+
+    def _on_wrench(self, msg):
+        self.now = stamp_seconds(msg.header.stamp)
+        measured = wrench_vector(msg.wrench)
+        if self.request_time is not None and self.now - self.request_time > self.gap_timeout:
+            self._publish(validation.SettledLoad(False, self.now, 0.0, measured),
+                          np.zeros(6), f'gap: no activations {self.gap_timeout:g} s after '
+                          'the load (allocator down?)')
+            self.request_time = None
+            return
+        result = self.detector.add(self.now, measured)
+        if result is not None:
+            self._publish(result, self.static_load, self.note)
+
+    def _publish(self, result, static, note):
+        figures = validation.compare(self.requested, static, result.load)
+        msg = SteadyStateComparison()
+        msg.header.stamp.sec = int(result.time)
+        msg.header.stamp.nanosec = int((result.time % 1.0) * 1e9)
+        msg.header.frame_id = 'head_cog'
+        msg.label = self.label
+        msg.requested_load = to_wrench(self.requested)
+        msg.static_model_load = to_wrench(static)
+        msg.measured_load = to_wrench(result.load)
+        msg.deviation = [float(v) for v in figures['deviation']]
+        msg.relative_force_deviation = float(figures['relative_force_deviation'])
+        msg.relative_moment_deviation = float(figures['relative_moment_deviation'])
+        msg.relative_deviation = float(figures['relative_deviation'])
+        msg.settling_time = float(result.settling_time)
+        msg.settled = bool(result.settled)
+        msg.tolerance = float(self.get_parameter('tolerance').value)
+        msg.passed = bool(result.settled and figures['relative_deviation'] <= msg.tolerance)
+        msg.note = note
+        self.comparison_pub.publish(msg)
+        self.published['/neck/steady_state_comparison'] += 1
+        self.get_logger().info(
+            f'{self.label or "-"}: static {np.round(static, 2).tolist()} measured '
+            f'{np.round(result.load, 2).tolist()} deviation {figures["relative_deviation"]:.2%}'
+            f'{" (unsettled)" if not result.settled else ""} {note}')
+
+    def report(self):
+        """Print the published counts (for the bag completeness check)."""
+        print('validator: published ' + json.dumps(self.published, sort_keys=True), flush=True)
+
+
+def main(args=None):
+    """Run the validator (and its recording) until SIGINT/SIGTERM."""
+    run_recording_node(Validator, args=args)

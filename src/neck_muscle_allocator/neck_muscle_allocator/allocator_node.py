@@ -1,0 +1,184 @@
+"""
+The allocator node: desired head loads in, 258 muscle activations out, MVC on request.
+
+Subscribes /neck/desired_head_load (geometry_msgs/WrenchStamped: the load the head applies to
+the environment, at the head COG, T1 frame axes; frame_id '' or 'head_cog'), publishes
+/neck/muscle_activations (neck_msgs/MuscleActivations), serves /neck/compute_mvc
+(neck_msgs/srv/ComputeMvc). Every load gets an answer: bad loads INVALID_INPUT, loads beyond
+the model's strength INFEASIBLE with the activations of the largest feasible fraction. The
+solving is neck_muscle_allocator.allocator; this node only converts.
+"""
+
+import json
+
+from geometry_msgs.msg import Wrench, WrenchStamped
+from neck_msgs.msg import MuscleActivations
+from neck_msgs.srv import ComputeMvc
+from neck_muscle_allocator import allocator
+from neck_muscle_allocator.static_model import STATIC_MODEL_FILE, StaticModel
+from neck_sim.node_support import spin_until_shutdown
+import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+LOAD_TOPIC = '/neck/desired_head_load'
+ACTIVATION_TOPIC = '/neck/muscle_activations'
+MVC_SERVICE = '/neck/compute_mvc'
+ACCEPTED_FRAMES = ('', 'head_cog')
+# Keep every request: a burst must not lose loads (each solve takes about a millisecond).
+LOSSLESS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
+                      reliability=ReliabilityPolicy.RELIABLE)
+STATUS_CODES = {allocator.STATUS_OK: MuscleActivations.STATUS_OK,
+                allocator.STATUS_INFEASIBLE: MuscleActivations.STATUS_INFEASIBLE,
+                allocator.STATUS_INVALID: MuscleActivations.STATUS_INVALID_INPUT,
+                allocator.STATUS_SOLVER_ERROR: MuscleActivations.STATUS_SOLVER_ERROR}
+
+
+def parse_caps(entries):
+    """Return {group: cap} from ['group:cap', ...]; raise AllocatorInputError if malformed."""
+    caps = {}
+    for entry in entries:
+        group, _, value = str(entry).partition(':')
+        try:
+            caps[group.strip()] = float(value)
+        except ValueError:
+            raise allocator.AllocatorInputError(
+                f"cap {entry!r} is not 'group:value'") from None
+    return caps
+
+
+def wrench_to_vector(wrench):
+    """Return [fx, fy, fz, mx, my, mz] of a geometry_msgs/Wrench."""
+    f, m = wrench.force, wrench.torque
+    return np.array([f.x, f.y, f.z, m.x, m.y, m.z], dtype=float)
+
+
+def vector_to_wrench(vector):
+    """Return a geometry_msgs/Wrench from a 6-vector [N, N m]."""
+    wrench = Wrench()
+    (wrench.force.x, wrench.force.y, wrench.force.z,
+     wrench.torque.x, wrench.torque.y, wrench.torque.z) = (float(v) for v in vector)
+    return wrench
+
+
+class AllocatorNode(Node):
+    """Thin ROS wrapper around MuscleAllocator."""
+
+    def __init__(self):
+        """Declare the parameters, load the static model, set up topics and the service."""
+        super().__init__('neck_muscle_allocator')
+        self.declare_parameter('static_model_file', str(STATIC_MODEL_FILE), ParameterDescriptor(
+            description='static model .npz (python -m neck_muscle_allocator.static_model)',
+            read_only=True))
+        self.declare_parameter('variant', 'full', ParameterDescriptor(
+            description="equilibrium rows enforced: 'full' (21) or 't1c7' (3)"))
+        self.declare_parameter('tolerance', 0.01, ParameterDescriptor(
+            description='[-] allowed residual per row, as a fraction of |M_des|'))
+        self.declare_parameter('caps', [''], ParameterDescriptor(
+            description="activation caps 'group:value' ('scapular:0.3'); [''] for none"))
+        self.declare_parameter('solver', 'dual_newton', ParameterDescriptor(
+            description="'dual_newton' (fast path, proxsuite fallback) or 'proxqp'"))
+        self.model = StaticModel.load(self.get_parameter('static_model_file').value)
+        self.solver = self._make_solver({})
+        self.add_on_set_parameters_callback(self._on_parameters)
+        self.publisher = self.create_publisher(MuscleActivations, ACTIVATION_TOPIC, LOSSLESS)
+        self.create_subscription(WrenchStamped, LOAD_TOPIC, self._on_load, LOSSLESS)
+        self.create_service(ComputeMvc, MVC_SERVICE, self._on_mvc)
+        self.answered = 0
+        self.get_logger().info(
+            f'static model {self.model.model_hash[:12]}: {len(self.model.muscle_names)} '
+            f'segments, variant {self.solver.variant}; listening on {LOAD_TOPIC}')
+
+    def _settings(self, overrides):
+        values = {name: self.get_parameter(name).value
+                  for name in ('variant', 'tolerance', 'caps', 'solver')}
+        values.update(overrides)
+        return values
+
+    def _make_solver(self, overrides):
+        values = self._settings(overrides)
+        caps = parse_caps([c for c in values['caps'] if c])
+        return allocator.MuscleAllocator(self.model, values['variant'], values['tolerance'],
+                                         caps, values['solver'])
+
+    def _on_parameters(self, parameters):
+        overrides = {p.name: p.value for p in parameters
+                     if p.name in ('variant', 'tolerance', 'caps', 'solver')}
+        if not overrides:
+            return SetParametersResult(successful=True)
+        try:
+            self.solver = self._make_solver(overrides)
+        except (allocator.AllocatorInputError, TypeError, ValueError) as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        self.get_logger().info(f'allocator settings changed: {overrides}')
+        return SetParametersResult(successful=True)
+
+    def _on_load(self, msg):
+        if msg.header.frame_id not in ACCEPTED_FRAMES:
+            result = allocator.Allocation(
+                allocator.STATUS_INVALID, np.zeros(len(self.model.muscle_names)),
+                np.zeros(len(self.model.muscle_names)), wrench_to_vector(msg.wrench), 0.0, 0.0,
+                float('nan'), float('nan'), 0.0,
+                f'frame {msg.header.frame_id!r} is not the head COG frame {ACCEPTED_FRAMES}')
+        else:
+            load = wrench_to_vector(msg.wrench)
+            result = self.solver.allocate(load[:3], load[3:])
+        if result.status != allocator.STATUS_OK:
+            self.get_logger().warning(f'load {wrench_to_vector(msg.wrench).tolist()}: '
+                                      f'{result.status}: {result.message}')
+        self.publisher.publish(self.to_message(result, msg))
+        self.answered += 1
+
+    def to_message(self, result, request):
+        """Return the MuscleActivations message of an Allocation for `request`."""
+        out = MuscleActivations()
+        out.header.stamp = request.header.stamp
+        out.header.frame_id = 'head_cog'
+        out.name = list(self.model.muscle_names)
+        out.activation = result.activation.tolist()
+        out.force = result.force.tolist()
+        out.requested_head_load = request.wrench
+        out.status = STATUS_CODES[result.status]
+        out.status_message = result.message
+        out.feasible_scale = float(result.feasible_scale)
+        out.cost = float(result.cost)
+        out.equilibrium_residual = float(result.residual)
+        out.solve_time = float(result.solve_time)
+        return out
+
+    def report(self):
+        """Print the published count (for bag completeness checks)."""
+        print('neck_muscle_allocator: published '
+              + json.dumps({ACTIVATION_TOPIC: self.answered}), flush=True)
+
+    def _on_mvc(self, request, response):
+        try:
+            overrides = {'variant': request.variant or self.solver.variant}
+            caps = dict(zip(request.capped_groups, request.group_caps))
+            if len(request.capped_groups) != len(request.group_caps):
+                raise allocator.AllocatorInputError('capped_groups and group_caps differ in '
+                                                    'length')
+            solver = allocator.MuscleAllocator(
+                self.model, overrides['variant'], self.solver.tolerance, caps)
+            direction = solver.unit_direction(wrench_to_vector(request.direction))
+            limit, at_limit = solver.mvc(direction, request.method or 'exact')
+        except allocator.AllocatorInputError as error:
+            response.success = False
+            response.message = str(error)
+            return response
+        load = direction * limit
+        response.success = True
+        response.message = f'{request.method or "exact"}: {at_limit.status}'
+        response.max_load = vector_to_wrench(load)
+        response.max_scale = float(limit)
+        t1c7 = self.model.load_map[:3] @ load
+        response.t1c7_moment = float(np.linalg.norm(t1c7))
+        response.name = list(self.model.muscle_names)
+        response.activation = at_limit.activation.tolist()
+        return response
+
+
+def main(args=None):
+    """Run the allocator node until SIGINT/SIGTERM."""
+    return spin_until_shutdown(AllocatorNode, args=args, on_exit=AllocatorNode.report)

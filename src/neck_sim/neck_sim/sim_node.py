@@ -1,0 +1,227 @@
+"""
+The simulation node: the MuJoCo neck stepped with Hill muscles and the passive spine.
+
+Subscribes /neck/muscle_activations (neck_msgs/MuscleActivations); publishes /joint_states
+(sensor_msgs/JointState, all 48 DOF: '{lower}_{upper}_{tx|ty|tz}' in m and m/s,
+'{lower}_{upper}_{rx|ry|rz}' in rad and rad/s), /neck/head_wrench (geometry_msgs/WrenchStamped:
+in isometric mode the load the head exerts on the fixture at the head COG, T1 axes; zero in
+free mode), /clock (physics time) and /neck/sim_events (std_msgs/String: resets, refusals).
+Services ~/pause, ~/resume, ~/reset (std_srvs/Trigger) and ~/step (neck_msgs/StepSimulation).
+The physics is neck_sim.simulation; this node converts messages and keeps time.
+"""
+
+import json
+import time
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import WrenchStamped
+from neck_msgs.msg import MuscleActivations
+from neck_msgs.srv import StepSimulation
+from neck_sim.checks import activation_vector, InputError
+from neck_sim.node_support import spin_until_shutdown
+from neck_sim.simulation import ModelOptions, NeckModel, NeckSimulation, SimulationError
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+
+LOSSLESS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
+                      reliability=ReliabilityPolicy.RELIABLE)
+MODES = ('isometric', 'free')
+# Activations of these statuses carry no usable pattern: keep the previous activations.
+UNUSABLE = (MuscleActivations.STATUS_INVALID_INPUT, MuscleActivations.STATUS_SOLVER_ERROR)
+
+
+def to_time(seconds):
+    """Return a builtin_interfaces/Time for `seconds` of simulated time."""
+    whole = int(seconds)
+    return Time(sec=whole, nanosec=int(round((seconds - whole) * 1e9)) % 1_000_000_000)
+
+
+class SimNode(Node):
+    """Step the dynamic neck at a real-time factor, publish its state and head load."""
+
+    def __init__(self):
+        """Declare parameters, build the model, set up topics, services and the loop."""
+        super().__init__('neck_simulator')
+        self.declare_parameter('timestep', 1e-3, ParameterDescriptor(
+            description='[s] physics timestep (implicitfast; see benchmarks/sim_speed.py)',
+            read_only=True))
+        self.declare_parameter('publish_rate', 100.0, ParameterDescriptor(
+            description='[Hz of simulated time] rate of joint states, head wrench and /clock',
+            read_only=True))
+        self.declare_parameter('real_time_factor', 1.0, ParameterDescriptor(
+            description='[-] simulated s per wall s; 0 runs as fast as possible'))
+        self.declare_parameter('mode', 'isometric', ParameterDescriptor(
+            description="'isometric' (skull welded at the head COG) or 'free'; changing it "
+                        'resets the simulation'))
+        self.declare_parameter('start_paused', False, ParameterDescriptor(
+            description='start paused (use ~/step or ~/resume)', read_only=True))
+        timestep = self.get_parameter('timestep').value
+        self.sim = NeckSimulation(NeckModel(ModelOptions(timestep=timestep)))
+        self.names = self.sim.neck.muscle_names
+        self.dof_names = self.sim.neck.dof_names[self.sim.neck.neck_dofs]
+        self.mode = self._checked_mode(self.get_parameter('mode').value)
+        self.sim.set_fixture(self.mode == 'isometric')
+        rate = self.get_parameter('publish_rate').value
+        self.steps_per_publish = max(1, int(round(1.0 / (rate * timestep))))
+        self.paused = bool(self.get_parameter('start_paused').value)
+        self.published = {'/joint_states': 0, '/neck/head_wrench': 0, '/clock': 0,
+                          '/neck/sim_events': 0}
+        self.refused = 0
+        self.resets = 0
+        self.joint_pub = self.create_publisher(JointState, '/joint_states', LOSSLESS)
+        self.wrench_pub = self.create_publisher(WrenchStamped, '/neck/head_wrench', LOSSLESS)
+        self.clock_pub = self.create_publisher(Clock, '/clock', LOSSLESS)
+        self.event_pub = self.create_publisher(String, '/neck/sim_events', LOSSLESS)
+        self.create_subscription(MuscleActivations, '/neck/muscle_activations',
+                                 self._on_activations, LOSSLESS)
+        self.create_service(Trigger, '~/pause', self._on_pause)
+        self.create_service(Trigger, '~/resume', self._on_resume)
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_service(StepSimulation, '~/step', self._on_step)
+        self.add_on_set_parameters_callback(self._on_parameters)
+        self._rtf = float(self.get_parameter('real_time_factor').value)
+        self._wall_start, self._sim_start = time.monotonic(), self.sim.time
+        self._last_report = time.monotonic()
+        self.timer = self.create_timer(0.001, self._tick)
+        if not self.paused:
+            self._publish()
+        self.get_logger().info(
+            f'{len(self.names)} muscles, nv = {self.sim.model.nv}, mode {self.mode}, '
+            f'dt = {timestep:g} s, real-time factor {self._rtf:g}'
+            + (' (paused)' if self.paused else ''))
+
+    def _checked_mode(self, mode):
+        if mode not in MODES:
+            raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
+        return mode
+
+    def _on_parameters(self, parameters):
+        for parameter in parameters:
+            if parameter.name == 'real_time_factor':
+                if not (isinstance(parameter.value, float) and parameter.value >= 0.0):
+                    return SetParametersResult(successful=False,
+                                               reason='real_time_factor must be a float >= 0')
+                self._rtf = parameter.value
+                self._wall_start, self._sim_start = time.monotonic(), self.sim.time
+            elif parameter.name == 'mode':
+                try:
+                    self.mode = self._checked_mode(parameter.value)
+                except ValueError as error:
+                    return SetParametersResult(successful=False, reason=str(error))
+                self._reset(f'mode changed to {self.mode}')
+        return SetParametersResult(successful=True)
+
+    def _event(self, text, error=False):
+        (self.get_logger().error if error else self.get_logger().info)(text)
+        self.event_pub.publish(String(data=f't={self.sim.time:.4f} {text}'))
+        self.published['/neck/sim_events'] += 1
+
+    def _on_activations(self, msg):
+        if msg.status in UNUSABLE:
+            self._event(f'activations with status {msg.status} ignored: {msg.status_message}')
+            return
+        try:
+            values = activation_vector(msg.name, msg.activation, self.names, msg.force)
+            if len(msg.name) != len(self.names):
+                raise InputError(f'{len(msg.name)} activations, the model has '
+                                 f'{len(self.names)}')
+            self.sim.set_activation(values)
+        except InputError as error:
+            self.refused += 1
+            self._event(f'activations refused: {error}', error=True)
+
+    def _reset(self, why):
+        self.sim.reset()
+        self.sim.set_fixture(self.mode == 'isometric')
+        self.resets += 1
+        self._wall_start, self._sim_start = time.monotonic(), self.sim.time
+        self._event(f'reset: {why}')
+        self._publish()
+
+    def _advance(self, steps):
+        try:
+            self.sim.step(steps)
+        except SimulationError as error:
+            activation = self.sim.activation
+            self.sim.activation = activation * 0.0
+            self._reset(f'{error}; activations set to zero')
+
+    def _tick(self):
+        if self.paused:
+            return
+        if self._rtf > 0.0:
+            due = self._sim_start + (time.monotonic() - self._wall_start) * self._rtf
+            if self.sim.time + self.steps_per_publish * self.sim.model.opt.timestep > due:
+                return
+        self._advance(self.steps_per_publish)
+        self._publish()
+        now = time.monotonic()
+        if now - self._last_report > 10.0:
+            achieved = (self.sim.time - self._sim_start) / max(now - self._wall_start, 1e-9)
+            self.get_logger().info(f't = {self.sim.time:.2f} s, real-time factor '
+                                   f'{achieved:.2f}')
+            self._last_report = now
+
+    def _publish(self):
+        stamp = to_time(self.sim.time)
+        self.clock_pub.publish(Clock(clock=stamp))
+        state = JointState()
+        state.header.stamp = stamp
+        state.header.frame_id = 't1'
+        state.name = self.dof_names
+        neck = self.sim.neck.neck_dofs
+        state.position = self.sim.data.qpos[neck].tolist()
+        state.velocity = self.sim.data.qvel[neck].tolist()
+        self.joint_pub.publish(state)
+        force, moment = self.sim.fixture_wrench()
+        wrench = WrenchStamped()
+        wrench.header.stamp = stamp
+        wrench.header.frame_id = 'head_cog'
+        w = wrench.wrench
+        w.force.x, w.force.y, w.force.z = (float(v) for v in force)
+        w.torque.x, w.torque.y, w.torque.z = (float(v) for v in moment)
+        self.wrench_pub.publish(wrench)
+        for topic in ('/clock', '/joint_states', '/neck/head_wrench'):
+            self.published[topic] += 1
+
+    def _on_pause(self, _request, response):
+        self.paused = True
+        response.success, response.message = True, f'paused at t = {self.sim.time:.4f} s'
+        return response
+
+    def _on_resume(self, _request, response):
+        self.paused = False
+        self._wall_start, self._sim_start = time.monotonic(), self.sim.time
+        response.success, response.message = True, f'resumed at t = {self.sim.time:.4f} s'
+        return response
+
+    def _on_reset(self, _request, response):
+        self._reset('requested')
+        response.success, response.message = True, 'reset to the neutral posture, t = 0'
+        return response
+
+    def _on_step(self, request, response):
+        if request.steps <= 0:
+            response.success, response.message = False, 'steps must be > 0'
+        else:
+            self._advance(int(request.steps))
+            self._publish()
+            response.success, response.message = True, f'{request.steps} steps'
+        response.time = self.sim.time
+        return response
+
+    def report(self):
+        """Print the published counts (for bag completeness checks) and refusals."""
+        print('neck_simulator: published ' + json.dumps(self.published, sort_keys=True)
+              + f' refused {self.refused} resets {self.resets} t {self.sim.time:.3f}',
+              flush=True)
+
+
+def main(args=None):
+    """Run the simulation node until SIGINT/SIGTERM."""
+    return spin_until_shutdown(SimNode, args=args, on_exit=SimNode.report)
