@@ -1,0 +1,106 @@
+"""
+A short bag-recorded validation run (config/protocols/ci_short.yaml), read back from the bag.
+
+The whole graph runs as the README's main job does (simulator, allocator, validator with
+the recorder, experiment runner). The test then checks, from the bag alone:
+  * nothing was lost: for every topic the bag holds as many messages as its publishers sent;
+  * every protocol step (four directions at 50 % MVC and extension at MVC) was compared and
+    settled, and the validator's deviations agree with a recomputation from the raw
+    /neck/head_wrench samples in the bag;
+  * the deviation target (< 5 %) — a known failure of the current model, kept as a strict
+    xfail so that it turns into a failure the day it passes (and the marker must go).
+"""
+
+import pathlib
+import subprocess
+import sys
+
+from neck_bringup import bag_tools, main_job
+from neck_bringup.testing import ros_environment, unique_domain_id
+import numpy as np
+import pytest
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+PROTOCOL = REPO / 'config' / 'protocols' / 'ci_short.yaml'
+DIRECTIONS = {'flexion_50', 'extension_50', 'lateral_left_50', 'axial_rotation_right_50',
+              'extension_100'}
+
+
+@pytest.fixture(scope='module')
+def run(tmp_path_factory):
+    """Run the main job on the short protocol once; return (exit code, output, bag)."""
+    bag = tmp_path_factory.mktemp('validation') / 'bag'
+    env = ros_environment(unique_domain_id())
+    env['NECK_REPO'] = str(REPO)
+    result = subprocess.run(
+        [sys.executable, '-m', 'neck_bringup.main_job', '--protocol', str(PROTOCOL),
+         '--bag', str(bag), '--timeout', '600'], cwd=REPO, env=env, capture_output=True,
+        text=True, timeout=900)
+    return result.returncode, result.stdout + result.stderr, bag
+
+
+def test_run_completes_and_bag_is_complete(run):
+    """Exit 0; every topic's bag count equals the count its publishers reported."""
+    code, output, bag = run
+    assert code == 0, output[-3000:]
+    rows = main_job.completeness(bag, output.splitlines())
+    topics = {row[0] for row in rows}
+    assert {'/clock', '/joint_states', '/neck/head_wrench', '/neck/muscle_activations',
+            '/neck/desired_head_load', '/neck/steady_state_comparison'} <= topics
+    assert all(row[3] for row in rows), rows
+
+
+def _final(bag):
+    return main_job.final_per_label(main_job.comparisons(bag))
+
+
+def test_every_direction_compared_and_settled(run):
+    """Each of the five steps has a settled comparison within the paper's 1 s."""
+    final = _final(run[2])
+    assert DIRECTIONS <= set(final)
+    for label in DIRECTIONS:
+        assert final[label]['settled'], label
+        assert final[label]['settling_time'] <= 1.0
+
+
+def test_deviations_agree_with_the_raw_wrench_in_the_bag(run):
+    """Recompute each step's measured load from /neck/head_wrench samples (2 % of |static|)."""
+    bag = run[2]
+    stamps, wrenches = [], []
+    for _, _, msg in bag_tools.read_messages(bag, topics=['/neck/head_wrench']):
+        stamps.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+        w = msg.wrench
+        wrenches.append([w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z])
+    stamps, wrenches = np.array(stamps), np.array(wrenches)
+    comparisons = [(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec, msg)
+                   for _, _, msg in bag_tools.read_messages(
+                       bag, topics=['/neck/steady_state_comparison'])]
+    checked = 0
+    for time, msg in comparisons:
+        if msg.label not in DIRECTIONS:
+            continue
+        window = (stamps > time - 0.1 - 1e-6) & (stamps <= time + 1e-6)
+        measured = wrenches[window].mean(axis=0)
+        static = np.array([msg.static_model_load.force.x, msg.static_model_load.force.y,
+                           msg.static_model_load.force.z, msg.static_model_load.torque.x,
+                           msg.static_model_load.torque.y, msg.static_model_load.torque.z])
+        requested = static / max(np.linalg.norm(static), 1e-12)
+        expected = abs(requested @ (measured - static)) / abs(requested @ static)
+        assert msg.relative_deviation == pytest.approx(expected, abs=0.02), msg.label
+        checked += 1
+    assert checked == len(DIRECTIONS)
+
+
+@pytest.mark.xfail(strict=True, reason='known: the dynamic model deviates 6-71 % from the '
+                   'static model (issue note); the target is < 5 %')
+def test_deviation_target_five_percent(run):
+    """The project's target: every direction within 5 % of the static model's load."""
+    final = _final(run[2])
+    assert max(final[label]['relative_deviation'] for label in DIRECTIONS) < 0.05
+
+
+def test_environment_keeps_dds_local():
+    """The run's environment confines DDS to this machine with a domain of its own."""
+    env = ros_environment(123)
+    assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    assert env['ROS_DOMAIN_ID'] == '123'
