@@ -65,7 +65,7 @@ def main(argv=None):
     model = StaticModel.load()
     reference_solver = MuscleAllocator(model, 'full')
     for name, loads in sequences(args.count, reference_solver).items():
-        print(f'\n{name} loads ({len(loads)}), full equilibrium:')
+        print(f'\n{name} loads ({len(loads)}), full equilibrium:', flush=True)
         reference = []
         for load in loads:
             with warnings.catch_warnings():
