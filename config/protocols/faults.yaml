@@ -1,6 +1,8 @@
-# Fault and bad-input run (issue: running graph): a NaN load, a load far beyond MVC,
-# activations of the wrong length, and a burst of 1000 loads in one second. Every node must
-# stay up, each case must be visible in the bag and nothing recorded may be lost.
+# Fault and bad-input run (tests/test_fault_run.py): a NaN load, a load five times MVC,
+# activations of the wrong length, the allocator killed (by the test, during the
+# bad_activations step) and respawned by the runner, and a burst of 1000 loads in one
+# second. Every node must stay up, each case must be visible in the bag, and nothing
+# recorded may be lost.
 protocol: faults
 variant: full
 settle: 0.5
@@ -17,11 +19,23 @@ steps:
     direction: extension
     fraction: 5.0
     hold: 1.2
-  - label: bad_activations
-    bad_activations: 257
-    hold: 0.6
   - label: burst_1000
     force: [40.0, 10.0, 0.0]
     moment: [0.0, 0.0, 0.5]
-    hold: 1.2
+    hold: 1.0
     burst: 1000
+  - label: after_burst          # the allocator works off the burst before the kill
+    direction: flexion
+    fraction: 0.3
+    hold: 4.0
+  - label: bad_activations
+    bad_activations: 257
+    hold: 0.6
+  - label: during_restart
+    direction: lateral_left
+    fraction: 0.5
+    hold: 8.0
+  - label: recovered
+    direction: extension
+    fraction: 0.5
+    hold: 1.2

@@ -21,6 +21,7 @@ from neck_msgs.srv import ComputeMvc
 from neck_muscle_allocator.allocator import MVC_DIRECTIONS
 from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -191,6 +192,8 @@ def main(args=None):
         while rclpy.ok() and not node.done:
             executor.spin_once(timeout_sec=0.1)
         node.finish(executor)
+        for publisher in node.publishers:  # delivered to the recorder before exiting
+            publisher.wait_for_all_acked(Duration(seconds=10.0))
         print('experiment: protocol complete', flush=True)
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 130

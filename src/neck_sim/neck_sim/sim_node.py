@@ -117,7 +117,11 @@ class SimNode(Node):
         return SetParametersResult(successful=True)
 
     def _event(self, text, error=False):
-        (self.get_logger().error if error else self.get_logger().info)(text)
+        # rclpy refuses two severities from one call site: keep them on separate lines.
+        if error:
+            self.get_logger().error(text)
+        else:
+            self.get_logger().info(text)
         self.event_pub.publish(String(data=f't={self.sim.time:.4f} {text}'))
         self.published['/neck/sim_events'] += 1
 
