@@ -23,12 +23,16 @@ import warnings
 os.environ.setdefault('OMP_NUM_THREADS', '1')
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
-from neck_muscle_allocator.allocator import MuscleAllocator, MVC_DIRECTIONS  # noqa: E402, I100
+from neck_muscle_allocator.allocator import (  # noqa: E402, I100, I101
+    MuscleAllocator, MVC_DIRECTIONS)
 from neck_muscle_allocator.static_model import StaticModel  # noqa: E402
 import numpy as np  # noqa: E402, I201
-import qpsolvers  # noqa: E402
+import qpsolvers  # noqa: E402, I201
 
 GENERIC = ['proxqp', 'daqp', 'osqp', 'highs', 'clarabel', 'piqp']
+# HiGHS' QP solver can stall on some of the random problems: give it a time limit [s] and
+# count such calls as failures.
+SOLVER_OPTIONS = {'highs': {'time_limit': 2.0}}
 
 
 def sequences(count, solver):
@@ -47,9 +51,10 @@ def sequences(count, solver):
 def generic_problem(solver, load):
     """Return the qpsolvers arguments of the same QP (unscaled cost)."""
     lower, upper = solver._band(load)
-    return dict(P=np.diag(2.0 * solver.cost_quadratic), q=solver.cost_linear,
-                G=np.vstack([solver.matrix, -solver.matrix]), h=np.concatenate([upper, -lower]),
-                lb=np.zeros(len(solver.upper)), ub=solver.upper)
+    return {'P': np.diag(2.0 * solver.cost_quadratic), 'q': solver.cost_linear,
+            'G': np.vstack([solver.matrix, -solver.matrix]),
+            'h': np.concatenate([upper, -lower]), 'lb': np.zeros(len(solver.upper)),
+            'ub': solver.upper}
 
 
 def stats(times):
@@ -74,6 +79,7 @@ def main(argv=None):
                                        solver='clarabel')
             reference.append(reference_solver.cost(x))
         rows = []
+        failures = {}
         for mode in ('dual_newton', 'proxqp'):
             solver = MuscleAllocator(model, 'full', solver=mode)
             times, costs, excess = [], [], []
@@ -93,9 +99,11 @@ def main(argv=None):
                 start = time.perf_counter()
                 with warnings.catch_warnings():
                     warnings.simplefilter('ignore')
-                    x = qpsolvers.solve_qp(**problem, solver=generic)
+                    x = qpsolvers.solve_qp(**problem, solver=generic,
+                                           **SOLVER_OPTIONS.get(generic, {}))
                 times.append(time.perf_counter() - start)
-                if x is None:
+                if x is None or times[-1] >= 2.0:
+                    failures[generic] = failures.get(generic, 0) + 1
                     costs.append(np.nan)
                     excess.append(np.nan)
                     continue
@@ -104,6 +112,8 @@ def main(argv=None):
                               - reference_solver.band_width(load))
             rows.append((f'qpsolvers.solve_qp({generic})', times, costs, excess))
         fastest_generic = min(stats(r[1])[0] for r in rows[2:])
+        if failures:
+            print(f'  failed or timed-out generic calls: {failures}')
         print(f'{"method":38s} {"median ms":>10s} {"p99 ms":>8s} {"x faster":>9s} '
               f'{"max |dJ|/J":>11s} {"max band excess N m":>20s}')
         for label, times, costs, excess in rows:

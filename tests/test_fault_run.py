@@ -89,7 +89,7 @@ def test_each_case_is_visible_in_the_bag(run):
     statuses = [(m.status, m.status_message[:40]) for m in answers]
     assert invalid and 'non-finite' in invalid[0].status_message, statuses
     infeasible = [m for m in answers if m.status == MuscleActivations.STATUS_INFEASIBLE]
-    assert infeasible and infeasible[0].feasible_scale == pytest.approx(0.2, rel=1e-2)
+    assert infeasible and infeasible[0].feasible_scale == pytest.approx(0.2, rel=2e-3)
     assert any(len(m.name) == 257 for m in answers)  # the injected bad message is recorded
     events = [m.data for m in _messages(bag, '/neck/sim_events')]
     assert any('activations refused' in e for e in events), events

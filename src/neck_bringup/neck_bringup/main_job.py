@@ -82,6 +82,40 @@ def comparisons(bag):
     return rows
 
 
+def timing(bag):
+    """
+    Return end-to-end latency and real-time figures from the bag's receive times.
+
+    latency: from the recorder receiving a desired load to it receiving the allocator's
+    answer (matched by header stamp and load), median and 99th percentile [s];
+    real_time_factor: simulated time / wall time over the /clock messages.
+    """
+    import numpy as np
+    pending = {}
+    latencies = []
+    clock = []
+    topics = ['/neck/desired_head_load', '/neck/muscle_activations', '/clock']
+    for topic, stamp_ns, msg in bag_tools.read_messages(bag, topics=topics):
+        if topic == '/clock':
+            clock.append((stamp_ns * 1e-9, msg.clock.sec + 1e-9 * msg.clock.nanosec))
+            continue
+        wrench = msg.wrench if topic == '/neck/desired_head_load' else msg.requested_head_load
+        key = (msg.header.stamp.sec, msg.header.stamp.nanosec, wrench.force.x, wrench.force.y,
+               wrench.torque.z)
+        if topic == '/neck/desired_head_load':
+            pending.setdefault(key, []).append(stamp_ns)
+        elif pending.get(key):
+            latencies.append((stamp_ns - pending[key].pop(0)) * 1e-9)
+    result = {'answered': len(latencies)}
+    if latencies:
+        result['latency_median_s'] = float(np.median(latencies))
+        result['latency_p99_s'] = float(np.percentile(latencies, 99))
+    if len(clock) > 1:
+        wall = clock[-1][0] - clock[0][0]
+        result['real_time_factor'] = (clock[-1][1] - clock[0][1]) / wall if wall > 0 else 0.0
+    return result
+
+
 def final_per_label(rows):
     """Return the last comparison of each protocol step label (the settled answer)."""
     result = {}
@@ -90,7 +124,7 @@ def final_per_label(rows):
     return result
 
 
-def write_report(out, rows, complete, protocol):
+def write_report(out, rows, complete, protocol, times=None):
     """Write report.md, comparisons.csv and deviation.png into `out`; return the text."""
     out.mkdir(parents=True, exist_ok=True)
     final = final_per_label(rows)
@@ -114,6 +148,13 @@ def write_report(out, rows, complete, protocol):
     if deviations:
         lines += ['', f'Largest deviation: {max(deviations):.2%} (target < 5 %, the paper '
                   'reached < 11 %); mean {:.2%}.'.format(sum(deviations) / len(deviations))]
+    if times:
+        lines += ['', '## Timing', '',
+                  f'Desired load to published activations (as received by the recorder): '
+                  f'median {1e3 * times.get("latency_median_s", float("nan")):.2f} ms, '
+                  f'p99 {1e3 * times.get("latency_p99_s", float("nan")):.2f} ms over '
+                  f'{times["answered"]} loads. Simulation real-time factor while the graph '
+                  f'ran: {times.get("real_time_factor", float("nan")):.2f}.']
     lines += ['', '## Bag completeness', '', '| topic | sent | in bag | ok |', '|---|---|---|---|']
     lines += [f'| {t} | {s} | {r} | {"yes" if ok else "NO"} |' for t, s, r, ok in complete]
     text = '\n'.join(lines) + '\n'
@@ -180,10 +221,11 @@ def main(argv=None):
     try:
         complete = completeness(bag, tee.lines)
         rows = comparisons(bag)
+        times = timing(bag)
     except bag_tools.BagError as error:
         print(f'main_job: {error}', file=sys.stderr)
         return 1
-    text = write_report(report, rows, complete, protocol.stem)
+    text = write_report(report, rows, complete, protocol.stem, times)
     print(text)
     print(f'main_job: report in {report}')
     lost = [row for row in complete if not row[3]]

@@ -128,8 +128,8 @@ class Validator(Recorder):
     def _publish(self, result, static, note):
         figures = validation.compare(self.requested, static, result.load)
         msg = SteadyStateComparison()
-        msg.header.stamp.sec = int(result.time)
-        msg.header.stamp.nanosec = int((result.time % 1.0) * 1e9)
+        total = int(round(result.time * 1e9))
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(total, 1_000_000_000)
         msg.header.frame_id = 'head_cog'
         msg.label = self.label
         msg.requested_load = to_wrench(self.requested)

@@ -363,13 +363,16 @@ class MuscleAllocator:
                                   self.residual(zeros, load), self.band_width(load),
                                   time.perf_counter() - start,
                                   'not even the passive load can be balanced with these caps')
-            if scale >= 1.0 - 1e-9:
-                status, message = STATUS_SOLVER_ERROR, 'QP failed on a feasible load'
+            if scale >= 1.0 - 1e-6:
+                # At the strength limit the feasible set is (nearly) a point: solve just inside.
+                message = (f'load at the strength limit: activations are for '
+                           f'{MVC_FRACTION:.1%} of it')
             else:
                 status = STATUS_INFEASIBLE
                 message = (f"load beyond the model's strength: {scale:.1%} of it is the "
                            f'largest feasible; activations are for {MVC_FRACTION:.1%} of that')
-            scaled = load * scale * MVC_FRACTION
+            scale = min(scale, 1.0) * MVC_FRACTION
+            scaled = load * scale
             activation, solved = self.solve_qp(scaled)
             if not solved:
                 status, message = STATUS_SOLVER_ERROR, message + '; QP failed on the scaled load'

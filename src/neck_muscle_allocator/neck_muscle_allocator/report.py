@@ -118,7 +118,7 @@ def main(argv=None):
                                                           caps={'scapular': 0.3}),
                 'full, scapular off': MuscleAllocator(model, 'full', caps={'scapular': 0.0})}
     lines = ['# Static model: strength, activation patterns, moment arms', '',
-             'de Bruijn et al. 2016 sections 5-6, on this project\'s model. MVC by the exact '
+             "de Bruijn et al. 2016 sections 5-6, on this project's model. MVC by the exact "
              'method (linear program); forces in N at the head COG, twists in N m; T1-C7 '
              'moment = force x 0.15 m.', '', '## MVC', '',
              '| direction | ' + ' | '.join(variants) + ' | T1-C7 moment full (N m) | '
@@ -172,7 +172,7 @@ def main(argv=None):
     one = sum(r['within_1sd'] for r in arms)
     two = sum(r['within_2sd'] for r in arms)
     lines += ['', '## Moment arms against Ackland et al. 2011 (Table 5 of de Bruijn 2016)', '',
-              f'{len(arms)} values compared (left-side segments, about the dynamic model\'s '
+              f"{len(arms)} values compared (left-side segments, about the dynamic model's "
               f'joint axes in neutral): {one} ({one / len(arms):.0%}) within one SD, {two} '
               f'({two / len(arms):.0%}) within two SD. Per value: moment_arms.csv.']
     _plots(out, angles, envelope, data, patterns, model)

@@ -23,6 +23,7 @@ import dataclasses
 import hashlib
 import json
 import pathlib
+import re
 import sys
 
 import numpy as np
@@ -119,7 +120,9 @@ class StaticModel:
 
 def model_hash(neck_model):
     """Return the SHA-256 of the MJCF and the anatomy tables the dynamic model was built from."""
-    digest = hashlib.sha256(neck_model.xml.encode())
+    # The MJCF names the mesh folder by absolute path: leave it out, so that the hash is the
+    # same for the source tree and an installed package.
+    digest = hashlib.sha256(re.sub(r'meshdir="[^"]*"', '', neck_model.xml).encode())
     data_dir = pathlib.Path(neck_model.options.data_dir)
     for name in ('muscle_segments.csv', 'ligaments.csv', 'facets.csv', 'hyoid_bodies.csv'):
         digest.update((data_dir / name).read_bytes())

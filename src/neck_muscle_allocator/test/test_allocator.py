@@ -119,7 +119,7 @@ def test_load_beyond_strength_gives_closest_feasible(model):
     limit, _ = solver.mvc('flexion')
     result = solver.allocate([5.0 * limit, 0.0, 0.0], [0.0, 0.0, 0.0])
     assert result.status == allocator.STATUS_INFEASIBLE
-    assert result.feasible_scale == pytest.approx(0.2, rel=1e-3)
+    assert result.feasible_scale == pytest.approx(0.2 * allocator.MVC_FRACTION, rel=1e-4)
     assert result.residual <= result.tolerance + 1e-5
     assert 0.0 <= result.activation.min() and result.activation.max() <= 1.0
 

@@ -37,8 +37,9 @@ UNUSABLE = (MuscleActivations.STATUS_INVALID_INPUT, MuscleActivations.STATUS_SOL
 
 def to_time(seconds):
     """Return a builtin_interfaces/Time for `seconds` of simulated time."""
-    whole = int(seconds)
-    return Time(sec=whole, nanosec=int(round((seconds - whole) * 1e9)) % 1_000_000_000)
+    # Round once in integer nanoseconds, so that 1.9999999999 s becomes 2 s, not 1 s + 0 ns.
+    total = int(round(seconds * 1e9))
+    return Time(sec=total // 1_000_000_000, nanosec=total % 1_000_000_000)
 
 
 class SimNode(Node):

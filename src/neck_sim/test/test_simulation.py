@@ -94,3 +94,13 @@ def test_fixture_reports_the_applied_load(neck):
     # The neck takes a small share of the applied moment through its deformation.
     assert moment[1] - moment_before[1] == pytest.approx(2.0, rel=0.02)
     assert force[2] < 0  # the head presses down on the fixture under gravity
+
+
+def test_time_stamps_round_in_nanoseconds():
+    """1.9999999999 s is stamped 2 s (not 1 s + 0 ns): stamps never run backwards."""
+    from neck_sim.sim_node import to_time
+    stamp = to_time(1.9999999999)
+    assert (stamp.sec, stamp.nanosec) == (2, 0)
+    stamps = [to_time(k * 0.01) for k in range(1000)]
+    values = [s.sec + 1e-9 * s.nanosec for s in stamps]
+    assert all(b > a for a, b in zip(values, values[1:]))
