@@ -6,6 +6,9 @@ The experiment runner: plays a protocol (neck_bringup.experiment) onto the graph
 2. Resolves 'direction + fraction' steps with /neck/compute_mvc.
 3. Resumes the (paused) simulator and plays the steps in simulated time (/clock): each step
    publishes its label on /neck/experiment_step and its load on /neck/desired_head_load.
+   In lockstep (the default) the simulator is paused from each load until the allocator's
+   answer has arrived (or `answer_timeout` passed), so the dynamic model gets the static
+   model's activations at the step's start however long the solve takes.
 4. After the last hold it pauses the simulator, prints its counts and exits, which ends the
    graph when the runner has exit_shuts_down set for it.
 """
@@ -48,6 +51,11 @@ class ExperimentRunner(Node):
         self.declare_parameter('recorder', 'validator', ParameterDescriptor(
             description='node that records the bag; the run starts when it is up',
             read_only=True))
+        self.declare_parameter('lockstep', True, ParameterDescriptor(
+            description='pause the simulator from each load until the allocator answered it '
+                        '(deterministic runs); off: loads go out in simulated time only'))
+        self.declare_parameter('answer_timeout', 3.0, ParameterDescriptor(
+            description='[s] wall-clock wait for an answer in lockstep before going on'))
         self.protocol = load_protocol(self.get_parameter('protocol_file').value)
         simulator = self.get_parameter('simulator').value
         self.resume = self.create_client(Trigger, f'{simulator}/resume')
@@ -61,7 +69,14 @@ class ExperimentRunner(Node):
         self.published = {'/neck/desired_head_load': 0, '/neck/experiment_step': 0,
                           '/neck/muscle_activations': 0}
         self.create_subscription(Clock, '/clock', self._on_clock, LOSSLESS)
+        self.create_subscription(MuscleActivations, '/neck/muscle_activations',
+                                 self._on_answer, LOSSLESS)
         self.now = None
+        self.last_clock = None
+        self.settle_due = False
+        self.step_due = False
+        self.answers = 0
+        self.answered_stamps = set()
         self.index = -1
         self.step_end = None
         self.burst_left = 0
@@ -133,21 +148,59 @@ class ExperimentRunner(Node):
         if self.done or self.protocol is None:
             return
         self.now = msg.clock.sec + 1e-9 * msg.clock.nanosec
+        self.last_clock = msg.clock
         if self.step_end is None:
             self.step_end = self.now + self.protocol.settle
-            self.step_pub.publish(String(data='settle'))
-            self.published['/neck/experiment_step'] += 1
-            self._publish_load([0.0] * 6, msg.clock)
+            self.settle_due = True
             return
         if self.burst_left > 0:
             step = self.protocol.steps[self.index]
             ticks_left = max(1, round((self.step_end - self.now) * 100.0))
-            count = -(-self.burst_left // ticks_left)
-            for _ in range(min(count, self.burst_left)):
+            count = min(-(-self.burst_left // ticks_left), self.burst_left)
+            for _ in range(count):
                 self._publish_load(step.load, msg.clock)
-            self.burst_left -= min(count, self.burst_left)
-        if self.now < self.step_end - 1e-9:
+            self.burst_left -= count
+        if self.now >= self.step_end - 1e-9 and not self.step_due:
+            self.step_due = True
+
+    def _on_answer(self, msg):
+        self.answers += 1
+        self.answered_stamps.add((msg.header.stamp.sec, msg.header.stamp.nanosec))
+
+    def _call(self, executor, client):
+        future = client.call_async(Trigger.Request())
+        executor.spin_until_future_complete(future, timeout_sec=10.0)
+        return future.result()
+
+    def _request(self, executor, load):
+        """Publish one load; in lockstep, with the simulator paused until it is answered."""
+        lockstep = self.get_parameter('lockstep').value
+        if lockstep:
+            self._call(executor, self.pause)
+        stamp = self.last_clock
+        self._publish_load(load, stamp)
+        if not lockstep:
             return
+        deadline = time.monotonic() + self.get_parameter('answer_timeout').value
+        key = (stamp.sec, stamp.nanosec)
+        while key not in self.answered_stamps and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+        if key not in self.answered_stamps:
+            print(f'experiment: no answer to the load at t = {self.now:.2f} s within '
+                  f'{self.get_parameter("answer_timeout").value:g} s; going on', flush=True)
+        self._call(executor, self.resume)
+
+    def advance(self, executor):
+        """Start the settle phase or the next step when they are due (main loop)."""
+        if self.settle_due:
+            self.settle_due = False
+            self.step_pub.publish(String(data='settle'))
+            self.published['/neck/experiment_step'] += 1
+            self._request(executor, [0.0] * 6)
+            return
+        if not self.step_due:
+            return
+        self.step_due = False
         self.index += 1
         if self.index >= len(self.protocol.steps):
             self.done = True
@@ -160,20 +213,26 @@ class ExperimentRunner(Node):
               f'{step.label}', flush=True)
         if step.bad_activations:
             bad = MuscleActivations()
-            bad.header.stamp = msg.clock
+            bad.header.stamp = self.last_clock
             bad.name = [f'segment_{i}' for i in range(step.bad_activations)]
             bad.activation = [0.1] * step.bad_activations
             bad.force = [0.0] * step.bad_activations
             self.bad_pub.publish(bad)
             self.published['/neck/muscle_activations'] += 1
         if step.load is not None:
-            self._publish_load(step.load, msg.clock)
-            self.burst_left = step.burst - 1
+            if step.burst > 1:
+                self._publish_load(step.load, self.last_clock)
+                self.burst_left = step.burst - 1
+            else:
+                self._request(executor, step.load)
 
     def finish(self, executor):
-        """Pause the simulator and print the counts."""
-        future = self.pause.call_async(Trigger.Request())
-        executor.spin_until_future_complete(future, timeout_sec=10.0)
+        """Wait for the allocator to answer every load, pause the simulator, print counts."""
+        deadline = time.monotonic() + 30.0
+        loads = self.published['/neck/desired_head_load']
+        while self.answers < loads and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        self._call(executor, self.pause)
         print('experiment: published ' + json.dumps(self.published, sort_keys=True),
               flush=True)
 
@@ -190,7 +249,8 @@ def main(args=None):
         node.wait_ready(executor)
         node.start(executor)
         while rclpy.ok() and not node.done:
-            executor.spin_once(timeout_sec=0.1)
+            executor.spin_once(timeout_sec=0.05)
+            node.advance(executor)
         node.finish(executor)
         for publisher in node.publishers:  # delivered to the recorder before exiting
             publisher.wait_for_all_acked(Duration(seconds=10.0))
