@@ -50,7 +50,7 @@ TOLERANCE_FLOOR = 0.01  # [N m]
 SOLVER_TOLERANCE = 1e-6
 MVC_FRACTION = 0.999  # activations 'at MVC' are solved at this fraction of the limit
 SOLVERS = ('dual_newton', 'proxqp')
-REGULARIZATION = 1e-3
+REGULARIZATION = (1e-9, 1e-3)  # tried in turn by BandedSeparableQP (see solve)
 PROXQP_GUESS = proxsuite.proxqp.InitialGuess.COLD_START_WITH_PREVIOUS_RESULT
 MVC_DIRECTIONS = {
     # name: unit head load [F (N); M (N m)] the head applies to the environment, T1 frame.
@@ -130,6 +130,7 @@ class BandedSeparableQP:
         self.iterations = 0
         self.full_metric = (matrix / hessian_diagonal) @ matrix.T
         self.inverse_h = 1.0 / hessian_diagonal
+        self._diagonal = np.diag_indices(matrix.shape[0])
         self.a_transpose = np.ascontiguousarray(matrix.T)
 
     def primal(self, lam):
@@ -154,23 +155,28 @@ class BandedSeparableQP:
                 self.lam, self.iterations = lam, iteration
                 return x
             inside = (w - self.rho * lam > lower) & (w - self.rho * lam < upper)
-            # Generalized Jacobian of x(lam) on the free variables, plus a small share of the
-            # unconstrained one so that the system stays regular when few muscles are free.
-            g_matrix = ((self.a * (free * self.inverse_h)) @ self.a.T
-                        + REGULARIZATION * self.full_metric)
-            jacobian = np.where(inside[:, None], 0.0, g_matrix)
-            jacobian[np.diag_indices_from(jacobian)] += np.where(inside, self.rho, 1e-12)
-            try:
-                step = np.linalg.solve(jacobian, -f)
-            except np.linalg.LinAlgError:
-                return None
-            t = 1.0
-            while t > 1e-6:
-                trial = lam + t * step
-                f_t, w_t, x_t, free_t = self.residual(trial, lower, upper)
-                if f_t @ f_t < (1.0 - 1e-4 * t) * merit:
-                    break
-                t *= 0.5
+            free_metric = (self.a * (free * self.inverse_h)) @ self.a.T
+            # Generalized Jacobian of x(lam) on the free variables. A nearly exact Newton step
+            # first; if the line search stalls (few muscles free: a near-singular system),
+            # the step again with a share of the unconstrained metric added.
+            for regularization in REGULARIZATION:
+                jacobian = np.where(inside[:, None], 0.0,
+                                    free_metric + regularization * self.full_metric)
+                jacobian[self._diagonal] += np.where(inside, self.rho, 1e-12)
+                try:
+                    step = np.linalg.solve(jacobian, -f)
+                except np.linalg.LinAlgError:
+                    continue
+                t = 1.0
+                while t > 1e-3:
+                    trial = lam + t * step
+                    f_t, w_t, x_t, free_t = self.residual(trial, lower, upper)
+                    if f_t @ f_t < (1.0 - 1e-4 * t) * merit:
+                        break
+                    t *= 0.5
+                else:
+                    continue
+                break
             else:
                 return None
             lam, f, w, x, free, merit = trial, f_t, w_t, x_t, free_t, f_t @ f_t
