@@ -1,0 +1,120 @@
+"""
+The simulator and allocator nodes over ROS: services, parameters, answers to bad input.
+
+Both nodes run through the runner (`neck-run node ...`) in a domain of the test's own; a
+probe node in the test process calls their services and reads their topics.
+"""
+
+import math
+import pathlib
+import time
+
+from geometry_msgs.msg import WrenchStamped
+from neck_bringup.testing import start_runner
+from neck_msgs.msg import MuscleActivations
+from neck_msgs.srv import ComputeMvc, StepSimulation
+import pytest
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
+                 reliability=ReliabilityPolicy.RELIABLE)
+
+
+def call(probe, srv_type, name, request, timeout=30.0):
+    """Call a service from the probe and return the response (raises on time-out)."""
+    client = probe.node.create_client(srv_type, name)
+    assert client.wait_for_service(timeout_sec=timeout), f'{name} not available'
+    future = client.call_async(request)
+    deadline = time.monotonic() + timeout
+    while not future.done() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert future.done(), f'{name}: no answer'
+    return future.result()
+
+
+@pytest.fixture
+def simulator(domain_id, processes):
+    """The simulator node, paused at start (parameters from the validation config)."""
+    config = pathlib.Path(__file__).resolve().parents[1] / 'config' / 'validation.yaml'
+    process = start_runner(['node', 'neck_sim', 'simulator', '--name', 'neck_simulator',
+                            '--params', str(config)], domain_id, name='simulator')
+    processes.append(process)
+    return process
+
+
+def test_paused_simulator_steps_deterministically(simulator, probe):
+    """step(100) twice from reset gives the same joint state; time advances by 100 dt."""
+    probe.subscribe('/joint_states', JointState, QOS)
+    states = []
+    for _ in range(2):
+        assert call(probe, Trigger, '/neck_simulator/reset', Trigger.Request()).success
+        before = len(probe.received['/joint_states'])
+        response = call(probe, StepSimulation, '/neck_simulator/step',
+                        StepSimulation.Request(steps=100))
+        assert response.success and response.time == pytest.approx(0.1)
+        messages = probe.wait_for('/joint_states', before + 1)
+        states.append(list(messages[-1].position))
+        assert len(messages[-1].name) == 48
+    assert states[0] == states[1]
+    bad = call(probe, StepSimulation, '/neck_simulator/step', StepSimulation.Request(steps=0))
+    assert not bad.success
+
+
+@pytest.fixture
+def allocator_node(domain_id, processes):
+    """The allocator node with its default parameters."""
+    process = start_runner(['node', 'neck_muscle_allocator', 'allocator', '--name',
+                            'neck_muscle_allocator'], domain_id, name='allocator')
+    processes.append(process)
+    return process
+
+
+def _load(fx, fy=0.0, mz=0.0):
+    msg = WrenchStamped()
+    msg.header.frame_id = 'head_cog'
+    msg.wrench.force.x, msg.wrench.force.y, msg.wrench.torque.z = fx, fy, mz
+    return msg
+
+
+def _set(probe, name, kind, **value):
+    request = SetParameters.Request()
+    request.parameters = [Parameter(name=name, value=ParameterValue(type=kind, **value))]
+    return call(probe, SetParameters, '/neck_muscle_allocator/set_parameters',
+                request).results[0]
+
+
+def test_allocator_answers_every_load_and_takes_parameters(allocator_node, probe):
+    """OK, INVALID_INPUT for NaN, INFEASIBLE beyond MVC; runtime parameters are checked."""
+    probe.subscribe('/neck/muscle_activations', MuscleActivations, QOS)
+    publisher = probe.node.create_publisher(WrenchStamped, '/neck/desired_head_load', QOS)
+    probe.wait_for_subscribers(publisher)
+    call(probe, ComputeMvc, '/neck/compute_mvc', ComputeMvc.Request())  # node is up
+    for msg in (_load(50.0), _load(math.nan), _load(5000.0)):
+        publisher.publish(msg)
+    answers = probe.wait_for('/neck/muscle_activations', 3)
+    assert [a.status for a in answers] == [MuscleActivations.STATUS_OK,
+                                           MuscleActivations.STATUS_INVALID_INPUT,
+                                           MuscleActivations.STATUS_INFEASIBLE]
+    assert len(answers[0].name) == 258 and answers[2].feasible_scale < 0.1
+    assert _set(probe, 'variant', ParameterType.PARAMETER_STRING, string_value='t1c7').successful
+    refused = _set(probe, 'variant', ParameterType.PARAMETER_STRING, string_value='c3')
+    assert not refused.successful and 'variant' in refused.reason
+    refused = _set(probe, 'caps', ParameterType.PARAMETER_STRING_ARRAY,
+                   string_array_value=['biceps:0.3'])
+    assert not refused.successful and 'muscle group' in refused.reason
+    request = ComputeMvc.Request()
+    request.direction.torque.z = 1.0
+    request.variant = 't1c7'
+    response = call(probe, ComputeMvc, '/neck/compute_mvc', request)
+    assert response.success and response.max_scale > 20.0  # T1-C7 only: ~45 N m
+    request.variant = 'full'
+    request.capped_groups = ['trapezius']
+    request.group_caps = [0.0]
+    capped = call(probe, ComputeMvc, '/neck/compute_mvc', request)
+    assert capped.success and capped.max_scale < response.max_scale
+    request.group_caps = []
+    assert not call(probe, ComputeMvc, '/neck/compute_mvc', request).success
