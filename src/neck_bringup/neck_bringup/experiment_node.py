@@ -2,7 +2,8 @@
 The experiment runner: plays a protocol (neck_bringup.experiment) onto the graph.
 
 1. Waits until the simulator's services, the MVC service and the validator (which records the
-   bag) are up, so that no message of the run is published before the recorder listens.
+   bag) are up, and until the validator reports (/neck/recorder_status) that its recording
+   has matched every publisher of the run, so that no message is published unrecorded.
 2. Resolves 'direction + fraction' steps with /neck/compute_mvc.
 3. Resumes the (paused) simulator and plays the steps in simulated time (/clock): each step
    publishes its label on /neck/experiment_step and its load on /neck/desired_head_load.
@@ -35,6 +36,12 @@ from std_srvs.srv import Trigger
 LOSSLESS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
                       reliability=ReliabilityPolicy.RELIABLE)
 STARTUP_TIMEOUT = 60.0  # [s] wall clock
+# Publishers the recorder must have matched before the run starts (a message published
+# before the match would never reach the bag): the simulator's three streams, the
+# allocator and this node on /neck/muscle_activations, this node's loads and labels.
+REQUIRED_PUBLISHERS = {'/clock': 1, '/joint_states': 1, '/neck/head_wrench': 1,
+                       '/neck/muscle_activations': 2, '/neck/desired_head_load': 1,
+                       '/neck/experiment_step': 1}
 
 
 class ExperimentRunner(Node):
@@ -77,12 +84,25 @@ class ExperimentRunner(Node):
         self.step_due = False
         self.answers = 0
         self.answered_stamps = set()
+        self.recorder_status = None
+        self.create_subscription(String, '/neck/recorder_status', self._on_status, 10)
         self.index = -1
         self.step_end = None
         self.burst_left = 0
         self.done = False
         self.failed = ''
         self.mvc_values = {}
+
+    def _on_status(self, msg):
+        self.recorder_status = json.loads(msg.data)
+
+    def _recording_matched(self):
+        """Return True once the recorder has matched every publisher of the run."""
+        if self.recorder_status is None:
+            return False
+        return all(self.recorder_status.get(topic, 0) >= count
+                   for topic, count in REQUIRED_PUBLISHERS.items()
+                   if topic in self.recorder_status)
 
     def wait_ready(self, executor):
         """Block (spinning) until services and the recorder are up; resolve MVC loads."""
@@ -91,16 +111,12 @@ class ExperimentRunner(Node):
         while time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.1)
             services = all(c.service_is_ready() for c in (self.resume, self.pause, self.mvc))
-            if services and recorder in self.get_node_names():
+            if services and recorder in self.get_node_names() and self._recording_matched():
                 break
         else:
-            raise RuntimeError('simulator, allocator or recorder did not come up in '
-                               f'{STARTUP_TIMEOUT:g} s')
-        # The recorder subscribes to its topics in its constructor; give discovery a moment
-        # to match them with this node's publishers.
-        settle_until = time.monotonic() + 1.0
-        while time.monotonic() < settle_until:
-            executor.spin_once(timeout_sec=0.05)
+            raise RuntimeError('simulator, allocator or recorder did not come up (or the '
+                               f'recorder did not match every publisher) in '
+                               f'{STARTUP_TIMEOUT:g} s; last status: {self.recorder_status}')
         for step in self.protocol.steps:
             if step.direction and step.direction not in self.mvc_values:
                 self.mvc_values[step.direction] = self._compute_mvc(executor, step.direction)

@@ -95,6 +95,10 @@ class Recorder(Node):
     def _on_message(self, topic, data):
         self.bag.write_serialized(topic, data, time.time_ns())
 
+    def matched_publishers(self):
+        """Return {topic: number of publishers matched with the recording subscription}."""
+        return {topic: sub.get_publisher_count() for topic, sub in self._recorded_topics.items()}
+
     def close(self):
         """Close the bag and return the per-topic counts."""
         self.bag.close()

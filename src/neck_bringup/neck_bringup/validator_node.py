@@ -85,6 +85,14 @@ class Validator(Recorder):
         self.create_subscription(MuscleActivations, '/neck/muscle_activations',
                                  self._on_activations, LOSSLESS)
         self.create_subscription(WrenchStamped, '/neck/head_wrench', self._on_wrench, LOSSLESS)
+        # Which publishers the recording has matched, so that a run can wait for all of them
+        # before anything is published (not recorded itself).
+        self.status_pub = self.create_publisher(String, '/neck/recorder_status', 10)
+        self.create_timer(0.2, self._publish_status)
+
+    def _publish_status(self):
+        self.status_pub.publish(String(data=json.dumps(self.matched_publishers(),
+                                                       sort_keys=True)))
 
     def _on_step(self, msg):
         self.label = msg.data
