@@ -8,12 +8,14 @@ neck_simulator:
     start_paused: true       # the experiment resumes it once the recorder listens
 neck_muscle_allocator:
   ros__parameters:
+    use_sim_time: true       # every node but the simulator (which makes /clock) follows it
     variant: full
     tolerance: 0.01          # each equilibrium row within 1 % of |M_des|
     solver: dual_newton
     caps: ['']
 validator:
   ros__parameters:
+    use_sim_time: true
     output: bags/validation  # set per run by the main job
     storage: sqlite3
     tolerance: 0.05          # pass threshold on the relative deviation (target < 5 %)
@@ -31,6 +33,7 @@ validator:
       - /neck/sim_events:std_msgs/msg/String
 experiment:
   ros__parameters:
+    use_sim_time: true
     protocol_file: config/protocols/paper.yaml   # set per run by the main job
     simulator: /neck_simulator
     recorder: validator

@@ -22,6 +22,7 @@ import sys
 
 from neck_bringup import bag_tools
 from neck_bringup.runner import GraphRunner, load_graph, RunnerError
+from neck_sim.node_support import wrench_to_vector
 
 REPO = pathlib.Path(os.environ.get('NECK_REPO', pathlib.Path.cwd()))
 PUBLISHED = re.compile(r'^\[(?P<node>[^\]]+)\] (?P<who>[\w]+): published (?P<json>\{.*\})')
@@ -71,7 +72,7 @@ def comparisons(bag):
     rows = []
     for _, _, msg in bag_tools.read_messages(bag, topics=['/neck/steady_state_comparison']):
         def vec(w):
-            return [w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z]
+            return wrench_to_vector(w).tolist()
         rows.append({'label': msg.label, 'requested': vec(msg.requested_load),
                      'static': vec(msg.static_model_load), 'measured': vec(msg.measured_load),
                      'relative_deviation': msg.relative_deviation,

@@ -14,37 +14,20 @@ scaled load and noted.
 
 import json
 
-from geometry_msgs.msg import Wrench, WrenchStamped
+from geometry_msgs.msg import WrenchStamped
 from neck_bringup import validation
 from neck_bringup.recorder_node import Recorder, run_recording_node
 from neck_msgs.msg import MuscleActivations, SteadyStateComparison
 from neck_muscle_allocator.static_model import STATIC_MODEL_FILE, StaticModel
+from neck_sim.node_support import stamp_seconds, to_time, vector_to_wrench, wrench_to_vector
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
 LOSSLESS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
                       reliability=ReliabilityPolicy.RELIABLE)
-
-
-def stamp_seconds(stamp):
-    """Return a builtin_interfaces/Time as float seconds."""
-    return stamp.sec + 1e-9 * stamp.nanosec
-
-
-def wrench_vector(wrench):
-    """Return [fx, fy, fz, mx, my, mz] of a geometry_msgs/Wrench."""
-    return np.array([wrench.force.x, wrench.force.y, wrench.force.z,
-                     wrench.torque.x, wrench.torque.y, wrench.torque.z])
-
-
-def to_wrench(vector):
-    """Return a geometry_msgs/Wrench of a 6-vector."""
-    wrench = Wrench()
-    (wrench.force.x, wrench.force.y, wrench.force.z, wrench.torque.x, wrench.torque.y,
-     wrench.torque.z) = (float(v) for v in vector)
-    return wrench
 
 
 class Validator(Recorder):
@@ -88,7 +71,9 @@ class Validator(Recorder):
         # Which publishers the recording has matched, so that a run can wait for all of them
         # before anything is published (not recorded itself).
         self.status_pub = self.create_publisher(String, '/neck/recorder_status', 10)
-        self.create_timer(0.2, self._publish_status)
+        # A steady clock: with use_sim_time the ROS clock stands still while the simulator
+        # is paused, which is exactly when the run waits for this status.
+        self.create_timer(0.2, self._publish_status, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _publish_status(self):
         self.status_pub.publish(String(data=json.dumps(self.matched_publishers(),
@@ -98,7 +83,7 @@ class Validator(Recorder):
         self.label = msg.data
 
     def _on_request(self, msg):
-        self.requested = wrench_vector(msg.wrench)
+        self.requested = wrench_to_vector(msg.wrench)
         self.request_time = self.now
 
     def _on_activations(self, msg):
@@ -116,13 +101,13 @@ class Validator(Recorder):
             return
         self.note = ('INFEASIBLE: ' + msg.status_message
                      if msg.status == MuscleActivations.STATUS_INFEASIBLE else '')
-        self.static_load = validation.static_model_load(wrench_vector(msg.requested_head_load),
+        self.static_load = validation.static_model_load(wrench_to_vector(msg.requested_head_load),
                                                         msg.feasible_scale)
         self.detector.restart(self.now)
 
     def _on_wrench(self, msg):
         self.now = stamp_seconds(msg.header.stamp)
-        measured = wrench_vector(msg.wrench)
+        measured = wrench_to_vector(msg.wrench)
         if self.request_time is not None and self.now - self.request_time > self.gap_timeout:
             self._publish(validation.SettledLoad(False, self.now, 0.0, measured),
                           np.zeros(6), f'gap: no activations {self.gap_timeout:g} s after '
@@ -136,13 +121,12 @@ class Validator(Recorder):
     def _publish(self, result, static, note):
         figures = validation.compare(self.requested, static, result.load)
         msg = SteadyStateComparison()
-        total = int(round(result.time * 1e9))
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(total, 1_000_000_000)
+        msg.header.stamp = to_time(result.time)
         msg.header.frame_id = 'head_cog'
         msg.label = self.label
-        msg.requested_load = to_wrench(self.requested)
-        msg.static_model_load = to_wrench(static)
-        msg.measured_load = to_wrench(result.load)
+        msg.requested_load = vector_to_wrench(self.requested)
+        msg.static_model_load = vector_to_wrench(static)
+        msg.measured_load = vector_to_wrench(result.load)
         msg.deviation = [float(v) for v in figures['deviation']]
         msg.relative_force_deviation = float(figures['relative_force_deviation'])
         msg.relative_moment_deviation = float(figures['relative_moment_deviation'])

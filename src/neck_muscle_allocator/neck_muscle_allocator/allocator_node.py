@@ -11,12 +11,12 @@ solving is neck_muscle_allocator.allocator; this node only converts.
 
 import json
 
-from geometry_msgs.msg import Wrench, WrenchStamped
+from geometry_msgs.msg import WrenchStamped
 from neck_msgs.msg import MuscleActivations
 from neck_msgs.srv import ComputeMvc
 from neck_muscle_allocator import allocator
 from neck_muscle_allocator.static_model import STATIC_MODEL_FILE, StaticModel
-from neck_sim.node_support import spin_until_shutdown
+from neck_sim.node_support import spin_until_shutdown, vector_to_wrench, wrench_to_vector
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
@@ -46,20 +46,6 @@ def parse_caps(entries):
             raise allocator.AllocatorInputError(
                 f"cap {entry!r} is not 'group:value'") from None
     return caps
-
-
-def wrench_to_vector(wrench):
-    """Return [fx, fy, fz, mx, my, mz] of a geometry_msgs/Wrench."""
-    f, m = wrench.force, wrench.torque
-    return np.array([f.x, f.y, f.z, m.x, m.y, m.z], dtype=float)
-
-
-def vector_to_wrench(vector):
-    """Return a geometry_msgs/Wrench from a 6-vector [N, N m]."""
-    wrench = Wrench()
-    (wrench.force.x, wrench.force.y, wrench.force.z,
-     wrench.torque.x, wrench.torque.y, wrench.torque.z) = (float(v) for v in vector)
-    return wrench
 
 
 class AllocatorNode(Node):

@@ -1,13 +1,47 @@
-"""The Jazzy main() idiom shared by every node of the project (the one rclpy module here)."""
+"""
+What every node of the project shares at the ROS boundary (the one rclpy module here).
+
+The Jazzy main() idiom, and the message conversions: wrenches as [fx, fy, fz, mx, my, mz]
+(N, N m) and simulated time as builtin_interfaces/Time.
+"""
 
 import signal
 
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Wrench
+import numpy as np
 import rclpy
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 ACK_TIMEOUT_S = 10.0
+
+
+def wrench_to_vector(wrench):
+    """Return [fx, fy, fz, mx, my, mz] of a geometry_msgs/Wrench (or anything shaped so)."""
+    f, m = wrench.force, wrench.torque
+    return np.array([f.x, f.y, f.z, m.x, m.y, m.z], dtype=float)
+
+
+def vector_to_wrench(vector):
+    """Return a geometry_msgs/Wrench from a 6-vector [N, N m]."""
+    wrench = Wrench()
+    (wrench.force.x, wrench.force.y, wrench.force.z,
+     wrench.torque.x, wrench.torque.y, wrench.torque.z) = (float(v) for v in vector)
+    return wrench
+
+
+def to_time(seconds):
+    """Return a builtin_interfaces/Time for `seconds` of simulated time."""
+    # Round once in integer nanoseconds, so that 1.9999999999 s becomes 2 s, not 1 s + 0 ns.
+    total = int(round(seconds * 1e9))
+    return Time(sec=total // 1_000_000_000, nanosec=total % 1_000_000_000)
+
+
+def stamp_seconds(stamp):
+    """Return a builtin_interfaces/Time as float seconds."""
+    return stamp.sec + 1e-9 * stamp.nanosec
 
 
 def spin_until_shutdown(node_factory, args=None, on_exit=None):

@@ -13,13 +13,13 @@ The physics is neck_sim.simulation; this node converts messages and keeps time.
 import json
 import time
 
-from builtin_interfaces.msg import Time
 from geometry_msgs.msg import WrenchStamped
 from neck_msgs.msg import MuscleActivations
 from neck_msgs.srv import StepSimulation
 from neck_sim.checks import activation_vector, InputError
-from neck_sim.node_support import spin_until_shutdown
+from neck_sim.node_support import spin_until_shutdown, to_time, vector_to_wrench
 from neck_sim.simulation import ModelOptions, NeckModel, NeckSimulation, SimulationError
+import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -33,13 +33,6 @@ LOSSLESS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
 MODES = ('isometric', 'free')
 # Activations of these statuses carry no usable pattern: keep the previous activations.
 UNUSABLE = (MuscleActivations.STATUS_INVALID_INPUT, MuscleActivations.STATUS_SOLVER_ERROR)
-
-
-def to_time(seconds):
-    """Return a builtin_interfaces/Time for `seconds` of simulated time."""
-    # Round once in integer nanoseconds, so that 1.9999999999 s becomes 2 s, not 1 s + 0 ns.
-    total = int(round(seconds * 1e9))
-    return Time(sec=total // 1_000_000_000, nanosec=total % 1_000_000_000)
 
 
 class SimNode(Node):
@@ -187,9 +180,7 @@ class SimNode(Node):
         wrench = WrenchStamped()
         wrench.header.stamp = stamp
         wrench.header.frame_id = 'head_cog'
-        w = wrench.wrench
-        w.force.x, w.force.y, w.force.z = (float(v) for v in force)
-        w.torque.x, w.torque.y, w.torque.z = (float(v) for v in moment)
+        wrench.wrench = vector_to_wrench(np.concatenate([force, moment]))
         self.wrench_pub.publish(wrench)
         for topic in ('/clock', '/joint_states', '/neck/head_wrench'):
             self.published[topic] += 1
