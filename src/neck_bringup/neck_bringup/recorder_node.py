@@ -9,16 +9,15 @@ per-topic counts as one line `recorder: recorded {...}` for tests and reports.
 
 import importlib
 import json
-import signal
 import time
 
 from neck_bringup.bag_tools import BagWriter
+from neck_sim.node_support import init_with_stop_flag
 from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 
 DRAIN_IDLE_S = 0.3
 
@@ -117,10 +116,7 @@ def run_recording_node(node_class, args=None):
     On a signal the node stops taking new work, delivered messages are drained, the bag is
     closed and the counts printed; a subclass's `report()` is called last.
     """
-    stop = []
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, lambda *_: stop.append(1))
-    signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
+    stop = init_with_stop_flag(args)
     node = None
     try:
         node = node_class()

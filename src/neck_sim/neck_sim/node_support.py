@@ -44,6 +44,20 @@ def stamp_seconds(stamp):
     return stamp.sec + 1e-9 * stamp.nanosec
 
 
+def init_with_stop_flag(args=None):
+    """
+    Initialize rclpy with SIGINT/SIGTERM only setting a flag; return the flag (a list).
+
+    The context stays valid after a signal, so a node can still finish its work (flush its
+    publishers, drain its subscriptions) before it shuts down.
+    """
+    stop = []
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, lambda *_: stop.append(1))
+    signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
+    return stop
+
+
 def spin_until_shutdown(node_factory, args=None, on_exit=None):
     """
     Create the node, spin until SIGINT/SIGTERM, flush its publishers, then shut down.
@@ -54,10 +68,7 @@ def spin_until_shutdown(node_factory, args=None, on_exit=None):
     node_factory: callable returning a Node; on_exit: optional callable(node) run after
     spinning (for final reports). Returns 0 so console scripts exit cleanly.
     """
-    stop = []
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, lambda *_: stop.append(1))
-    signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
+    stop = init_with_stop_flag(args)
     node = None
     try:
         node = node_factory()
