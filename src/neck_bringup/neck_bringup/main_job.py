@@ -196,12 +196,20 @@ def main(argv=None):
                         help='[s] wall-clock limit of the run')
     parser.add_argument('--bag', help='bag folder (default: bags/main_<time>)')
     parser.add_argument('--report', help='report folder (default: <bag>_report)')
+    parser.add_argument('--static-model', default='paper',
+                        help="the allocator's static model: 'paper' (21 DOF, de Bruijn 2016), "
+                             "'atlas' (24 DOF, C2-C1 and C1-C0 apart) or a .npz file")
     args = parser.parse_args(argv)
     stamp = datetime.datetime.now().strftime('%Y%m%d_%H%M%S')
     bag = pathlib.Path(args.bag or REPO / 'bags' / f'main_{stamp}').resolve()
     report = pathlib.Path(args.report or f'{bag}_report').resolve()
     bag.parent.mkdir(parents=True, exist_ok=True)
     protocol = pathlib.Path(args.protocol).resolve()
+    from neck_muscle_allocator.static_model import STATIC_MODEL_FILES
+    static_file = STATIC_MODEL_FILES.get(args.static_model, pathlib.Path(args.static_model))
+    if not pathlib.Path(static_file).is_file():
+        print(f'main_job: error: static model {static_file} not found', file=sys.stderr)
+        return 2
     try:
         specs = load_graph(args.graph)
         for spec in specs:
@@ -209,6 +217,8 @@ def main(argv=None):
                 spec.param_overrides.append(f'output:={bag}')
             if spec.executable == 'experiment':
                 spec.param_overrides.append(f'protocol_file:={protocol}')
+            if spec.executable == 'allocator' and args.static_model != 'paper':
+                spec.param_overrides.append(f'static_model_file:={static_file}')
         tee = Tee(sys.stdout)
         runner = GraphRunner(specs, out=tee)
     except RunnerError as error:

@@ -16,7 +16,7 @@ import pathlib
 import sys
 
 from neck_muscle_allocator.allocator import MuscleAllocator, MVC_DIRECTIONS
-from neck_muscle_allocator.static_model import StaticModel
+from neck_muscle_allocator.static_model import STATIC_MODEL_FILES, StaticModel
 import numpy as np
 
 T1C7_ARM = 0.15  # [m] de Bruijn et al. 2016: moments at T1-C7 compared via 0.15 m
@@ -116,7 +116,9 @@ def main(argv=None):
     variants = {'full': MuscleAllocator(model, 'full'), 't1c7': MuscleAllocator(model, 't1c7'),
                 'full, scapular <= 30 %': MuscleAllocator(model, 'full',
                                                           caps={'scapular': 0.3}),
-                'full, scapular off': MuscleAllocator(model, 'full', caps={'scapular': 0.0})}
+                'full, scapular off': MuscleAllocator(model, 'full', caps={'scapular': 0.0}),
+                'full, atlas (24 DOF)': MuscleAllocator(
+                    StaticModel.load(STATIC_MODEL_FILES['atlas']), 'full')}
     lines = ['# Static model: strength, activation patterns, moment arms', '',
              "de Bruijn et al. 2016 sections 5-6, on this project's model. MVC by the exact "
              'method (linear program); forces in N at the head COG, twists in N m; T1-C7 '

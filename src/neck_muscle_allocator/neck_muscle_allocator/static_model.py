@@ -30,6 +30,9 @@ import numpy as np
 
 DATA_DIR = pathlib.Path(__file__).resolve().parent / 'data'
 STATIC_MODEL_FILE = DATA_DIR / 'static_model.npz'
+# 'paper': the seven joints of de Bruijn et al. 2016 (21 DOF, the default everywhere);
+# 'atlas': C2-C1 and C1-C0 separately (24 DOF), an extension of this project.
+STATIC_MODEL_FILES = {'paper': STATIC_MODEL_FILE, 'atlas': DATA_DIR / 'static_model_atlas.npz'}
 FORMAT_VERSION = 1
 AXES = ('rx', 'ry', 'rz')
 GRAVITY = (0.0, 0.0, -9.81)  # [m/s^2] as in the MJCF
@@ -57,6 +60,7 @@ class StaticModel:
     head_cog: np.ndarray  # (3,) [m]
     sigma_max: float  # [Pa]
     model_hash: str
+    joint_set: str = 'paper'  # key of neck_sim.icr.JOINT_SETS
 
     @property
     def dof_names(self):
@@ -67,7 +71,8 @@ class StaticModel:
         """Write the model as .npz with a JSON header (names, hash, format version)."""
         header = {'format_version': FORMAT_VERSION, 'model_hash': self.model_hash,
                   'joint_names': self.joint_names, 'muscle_names': self.muscle_names,
-                  'muscle_groups': self.muscle_groups, 'sigma_max': self.sigma_max}
+                  'muscle_groups': self.muscle_groups, 'sigma_max': self.sigma_max,
+                  'joint_set': self.joint_set}
         pathlib.Path(path).parent.mkdir(parents=True, exist_ok=True)
         with open(path, 'wb') as handle:
             np.savez(handle, header=np.array(json.dumps(header, sort_keys=True)),
@@ -97,7 +102,7 @@ class StaticModel:
                     header['muscle_groups'], arrays['pcsa'], arrays['mass'],
                     arrays['max_force'], arrays['moment_arms'], arrays['passive_moment'],
                     arrays['load_map'], arrays['head_cog'], header['sigma_max'],
-                    header['model_hash'])
+                    header['model_hash'], header.get('joint_set', 'paper'))
         model.check()
         return model
 
@@ -179,14 +184,18 @@ def moment_arm_matrix(paths, icr, above):
     return matrix
 
 
-def build_static_model(neck_model=None, icr_result=None):
-    """Build the static model from the dynamic one (ICRs from neck_sim.icr unless given)."""
+def build_static_model(neck_model=None, icr_result=None, joint_set='paper'):
+    """
+    Build the static model from the dynamic one (ICRs from neck_sim.icr unless given).
+
+    joint_set: 'paper' (seven joints, 21 DOF) or 'atlas' (C2-C1 and C1-C0 apart, 24 DOF).
+    """
     import mujoco
     from neck_sim import icr as icr_module
     from neck_sim.simulation import NeckModel
     neck_model = neck_model or NeckModel()
-    icr_result = icr_result or icr_module.compute(neck_model)
-    joint_bodies = icr_module.STATIC_JOINTS
+    joint_bodies = icr_module.JOINT_SETS[joint_set]
+    icr_result = icr_result or icr_module.compute(neck_model, joints=joint_bodies)
     data = mujoco.MjData(neck_model.model)
     mujoco.mj_forward(neck_model.model, data)
     origins = {name: neck_model.data.bodies[name]['origin'] for name in neck_model.data.bodies}
@@ -214,34 +223,35 @@ def build_static_model(neck_model=None, icr_result=None):
         mass=neck_model.muscle_mass.copy(),
         max_force=neck_model.muscles.isometric_neutral_force(), moment_arms=moment_arms,
         passive_moment=passive, load_map=load_map, head_cog=head_cog,
-        sigma_max=neck_model.muscles.params.sigma_max, model_hash=model_hash(neck_model))
+        sigma_max=neck_model.muscles.params.sigma_max, model_hash=model_hash(neck_model),
+        joint_set=joint_set)
 
 
 def main(argv=None):
-    """Rebuild and write the static model file (or --check that it is current)."""
+    """Rebuild and write the static model files (or --check that they are current)."""
     import argparse
     from neck_sim.simulation import NeckModel
-    parser = argparse.ArgumentParser(description='Regenerate the static model file.')
-    parser.add_argument('--output', default=str(STATIC_MODEL_FILE))
+    parser = argparse.ArgumentParser(description='Regenerate the static model files.')
     parser.add_argument('--check', action='store_true',
-                        help='fail unless the file matches the current dynamic model')
+                        help='fail unless the files match the current dynamic model')
     args = parser.parse_args(argv)
     neck_model = NeckModel()
-    if args.check:
-        current = model_hash(neck_model)
-        stored = StaticModel.load(args.output).model_hash
-        if stored != current:
-            print(f'static model is stale ({stored[:12]} != {current[:12]}); regenerate',
-                  file=sys.stderr)
-            return 1
-        print(f'static model current ({current[:12]})')
-        return 0
-    model = build_static_model(neck_model)
-    model.save(args.output)
-    print(f'wrote {args.output} (model {model.model_hash[:12]}); ICRs [mm]:')
-    for name, point in zip(model.joint_names, model.icr):
-        print(f'  {name}: {np.round(point * 1e3, 1).tolist()}')
-    return 0
+    current = model_hash(neck_model)
+    code = 0
+    for joint_set, path in STATIC_MODEL_FILES.items():
+        if args.check:
+            stored = StaticModel.load(path).model_hash
+            if stored != current:
+                print(f'{path.name} is stale ({stored[:12]} != {current[:12]}); regenerate',
+                      file=sys.stderr)
+                code = 1
+            continue
+        model = build_static_model(neck_model, joint_set=joint_set)
+        model.save(path)
+        print(f'wrote {path} ({joint_set}, model {model.model_hash[:12]}); ICRs [mm]:')
+        for name, point in zip(model.joint_names, model.icr):
+            print(f'  {name}: {np.round(point * 1e3, 1).tolist()}')
+    return code
 
 
 if __name__ == '__main__':

@@ -3,16 +3,16 @@
 import mujoco
 from neck_muscle_allocator import static_model
 from neck_muscle_allocator.static_model import StaticModel, StaticModelError
-from neck_sim.icr import STATIC_JOINTS
+from neck_sim.icr import JOINT_SETS
 from neck_sim.simulation import NeckModel
 import numpy as np
 import pytest
 
 
-@pytest.fixture(scope='module')
-def stored():
-    """Load the shipped static model."""
-    return StaticModel.load()
+@pytest.fixture(scope='module', params=sorted(static_model.STATIC_MODEL_FILES))
+def stored(request):
+    """Load each shipped static model (the paper's 21 DOF, and the 24-DOF atlas variant)."""
+    return StaticModel.load(static_model.STATIC_MODEL_FILES[request.param])
 
 
 @pytest.fixture(scope='module')
@@ -24,8 +24,9 @@ def neck():
 def test_shipped_file_matches_the_dynamic_model(stored, neck):
     """The file's hash is the current model's: regenerate it when the model changes."""
     assert stored.model_hash == static_model.model_hash(neck)
-    assert stored.moment_arms.shape == (258, 21)
-    assert len(stored.dof_names) == 21
+    dof = {'paper': 21, 'atlas': 24}[stored.joint_set]
+    assert stored.moment_arms.shape == (258, dof)
+    assert len(stored.dof_names) == dof
 
 
 def _path_lengths(paths, rotated_sites):
@@ -43,7 +44,7 @@ def test_moment_arms_match_finite_differences_of_length(stored, neck):
     data = mujoco.MjData(neck.model)
     mujoco.mj_forward(neck.model, data)
     paths = static_model.muscle_paths(neck, data)
-    above = static_model.above_sets(neck, STATIC_JOINTS)
+    above = static_model.above_sets(neck, JOINT_SETS[stored.joint_set])
     delta = 1e-6
     for j, joint in enumerate(stored.joint_names):
         for axis in range(3):
@@ -69,7 +70,8 @@ def test_moment_arms_match_finite_differences_of_length(stored, neck):
 def test_load_map_is_moment_transport(stored):
     """N [0; M] = M at every joint; N [F; 0] = (p_cog - c_j) x F."""
     moment = np.array([0.3, -1.2, 2.0])
-    np.testing.assert_allclose(stored.load_map @ np.r_[0, 0, 0, moment], np.tile(moment, 7))
+    joints = len(stored.joint_names)
+    np.testing.assert_allclose(stored.load_map @ np.r_[0, 0, 0, moment], np.tile(moment, joints))
     force = np.array([10.0, -5.0, 3.0])
     expected = np.concatenate([np.cross(stored.head_cog - c, force) for c in stored.icr])
     np.testing.assert_allclose(stored.load_map @ np.r_[force, 0, 0, 0], expected)

@@ -29,6 +29,11 @@ import numpy as np
 STATIC_JOINTS = {'T1_C7': ('T1', 'C7'), 'C7_C6': ('C7', 'C6'), 'C6_C5': ('C6', 'C5'),
                  'C5_C4': ('C5', 'C4'), 'C4_C3': ('C4', 'C3'), 'C3_C2': ('C3', 'C2'),
                  'C2_C0': ('C2', 'skull')}
+# Going beyond the paper: the upper neck as two joints, so that the atlas's own equilibrium
+# is enforced too (24 DOF).
+ATLAS_JOINTS = {**{k: v for k, v in STATIC_JOINTS.items() if k != 'C2_C0'},
+                'C2_C1': ('C2', 'C1'), 'C1_C0': ('C1', 'skull')}
+JOINT_SETS = {'paper': STATIC_JOINTS, 'atlas': ATLAS_JOINTS}
 ANDERST_JOINTS = {'C7_C6': 'C7-C6', 'C6_C5': 'C6-C5', 'C5_C4': 'C5-C4', 'C4_C3': 'C4-C3',
                   'C3_C2': 'C3-C2'}
 INCREMENT = np.radians(2.0)
@@ -90,10 +95,10 @@ def helical_axis_point(rot_a, pos_a, rot_b, pos_b):
     return axis, point - point[1] / axis[1] * axis, angle
 
 
-def estimate_icrs(positions, rotations, body_ids):
+def estimate_icrs(positions, rotations, body_ids, joints=None):
     """Return {joint: (median ICR (3,) in the lower body frame [m], number of increments)}."""
     result = {}
-    for joint, (lower, upper) in STATIC_JOINTS.items():
+    for joint, (lower, upper) in (joints or STATIC_JOINTS).items():
         rel_rot, rel_pos = relative_pose(positions, rotations, body_ids[lower], body_ids[upper])
         reference = 0
         points = []
@@ -127,17 +132,22 @@ def read_anderst(path=DATA_DIR / 'validation' / 'icr_anderst2013.csv'):
             for row in csv.DictReader(handle)}
 
 
-def compute(neck_model=None, **protocol):
-    """Run the protocol; return {joint: dict(icr_body_frame, icr_anatomical, increments)}."""
+def compute(neck_model=None, joints=None, **protocol):
+    """
+    Run the protocol; return {joint: dict(icr_body_frame, icr_anatomical, increments)}.
+
+    joints: {name: (lower body, upper body)}, STATIC_JOINTS (the paper's seven) by default.
+    """
+    joints = joints or STATIC_JOINTS
     neck_model = neck_model or NeckModel()
     _, positions, rotations = record_sinusoid(neck_model, **protocol)
     body_ids = {name: mujoco.mj_name2id(neck_model.model, mujoco.mjtObj.mjOBJ_BODY, name)
                 for name in ('T1', 'C7', 'C6', 'C5', 'C4', 'C3', 'C2', 'C1', 'skull')}
     centres = body_centres(pathlib.Path(neck_model.options.data_dir))
-    icrs = estimate_icrs(positions, rotations, body_ids)
+    icrs = estimate_icrs(positions, rotations, body_ids, joints)
     result = {}
     for joint, (point, count) in icrs.items():
-        lower = STATIC_JOINTS[joint][0]
+        lower = joints[joint][0]
         result[joint] = {'icr_body_frame': point, 'icr_anatomical': point - centres[lower],
                          'increments': count}
     return result
