@@ -90,7 +90,6 @@ class ExperimentRunner(Node):
         self.step_end = None
         self.burst_left = 0
         self.done = False
-        self.failed = ''
         self.mvc_values = {}
 
     def _on_status(self, msg):

@@ -58,7 +58,6 @@ class Validator(Recorder):
         self.static_load = np.zeros(6)
         self.note = ''
         self.now = 0.0
-        self.comparisons = 0
         self.published = {'/neck/steady_state_comparison': 0}
         self.comparison_pub = self.create_publisher(
             SteadyStateComparison, '/neck/steady_state_comparison', LOSSLESS)

@@ -35,11 +35,10 @@ twice the disc compression law (de Bruijn et al. 2016: facet stiffness twice the
 
 import csv
 import dataclasses
-import pathlib
 
+from neck_sim.model_builder import DATA_DIR
 import numpy as np
 
-DATA_DIR = pathlib.Path(__file__).resolve().parent / 'data'
 JOINTS = ['T1_C7', 'C7_C6', 'C6_C5', 'C5_C4', 'C4_C3', 'C3_C2', 'C2_C1', 'C1_C0']
 DISC_JOINTS = JOINTS[:6]
 # Panjabi level of each joint (T1-C7 takes C6-C7: not tested by Panjabi).
