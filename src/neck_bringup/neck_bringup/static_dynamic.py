@@ -2,12 +2,19 @@
 Static vs dynamic verification in one process (de Bruijn et al. 2016, section 7).
 
 The isometric task of the validation graph without ROS: the allocator's activations for each
-protocol step, held constant in the dynamic model with the skull welded at the head COG,
+protocol step, held constant in the dynamic model with the skull held at the head COG,
 the fixture load sampled at the simulator's publish rate (100 Hz of simulated time), the
 steady state and the deviation decided by the validator's own code
 (neck_bringup.validation: SteadyStateDetector, static_model_load, compare). As in the graph,
 the protocol starts with `settle` seconds at zero activation and the steps follow each other
 without a reset.
+
+Fixtures: 'rigid' (the paper's: the skull welded in all six directions; the fixture then
+takes the spine's compression as well) or 'vertical_free' (the skull welded to a carriage
+that slides freely along z, so that, as in the static model, the spine carries the
+muscles' compression and the head load has no vertical part). Each step also reports the
+number of buckling modes of the held neck at neutral under the step's activations
+(neck_sim.stability).
 
 Writes --out (default docs/verification/static_dynamic): report.md, deviation.csv (the full
 6-D static and dynamic wrenches per step), wrench_over_time.png (fixture load per step),
@@ -15,7 +22,7 @@ joint_rotations.png (the 24 lower-joint and upper-joint rotations at steady stat
 prints a progress line per step.
 
 Usage: python -m neck_bringup.static_dynamic [--protocol FILE] [--static-model paper|atlas]
-       [--out DIR]
+       [--fixture rigid|vertical_free] [--out DIR]
 """
 
 import argparse
@@ -33,18 +40,21 @@ SAMPLE_PERIOD = 0.01  # [s] of simulated time: the simulator's publish_rate of 1
 AXES = ('Fx', 'Fy', 'Fz', 'Mx', 'My', 'Mz')
 
 
-def run_protocol(protocol, static_model, variant=None, progress=print):
+def run_protocol(protocol, static_model, variant=None, progress=print, fixture='rigid'):
     """
     Play `protocol` in the dynamic model; return (results, traces).
 
     results: one dict per step (label, requested, static, dynamic 6-vectors [N, N m],
     comparison figures, settled, settling_time [s], rotations (8, 3) [deg], skull motion
-    [mm, deg]); traces: {label: (times [s], loads (n, 6))} over each whole hold.
+    [mm, deg], unstable_modes and softest_dof at neutral); fixture: 'rigid' or
+    'vertical_free' (see the module docstring); traces: {label: (times [s], loads (n, 6))}
+    over each whole hold.
     """
     from neck_muscle_allocator.allocator import MuscleAllocator
-    from neck_sim.simulation import NeckModel, NeckSimulation
+    from neck_sim.simulation import ModelOptions, NeckModel, NeckSimulation
+    from neck_sim.stability import held_stability
     allocator = MuscleAllocator(static_model, variant or protocol.variant)
-    neck = NeckModel()
+    neck = NeckModel(ModelOptions(fixture=fixture))
     sim = NeckSimulation(neck)
     sim.set_fixture(True)
     steps_per_sample = int(round(SAMPLE_PERIOD / neck.model.opt.timestep))
@@ -62,6 +72,7 @@ def run_protocol(protocol, static_model, variant=None, progress=print):
         else:
             requested = np.asarray(step.load, dtype=float)
         answer = allocator.allocate(requested[:3], requested[3:])
+        stability = held_stability(neck, answer.activation, fixture)
         sim.set_activation(answer.activation)
         static = validation.static_model_load(requested, answer.feasible_scale)
         detector = validation.SteadyStateDetector()
@@ -86,6 +97,7 @@ def run_protocol(protocol, static_model, variant=None, progress=print):
             'label': step.label, 'requested': requested, 'static': static,
             'dynamic': settled.load, 'figures': figures, 'settled': settled.settled,
             'settling_time': settled.settling_time, 'status': answer.status,
+            'unstable_modes': stability.unstable_modes, 'softest_dof': stability.softest_dof,
             'rotations': np.degrees(sim.joint_rotations()),
             'skull_mm': 1e3 * np.linalg.norm(sim.data.site_xpos[neck.head_cog_site]
                                              - start_position),
@@ -94,52 +106,82 @@ def run_protocol(protocol, static_model, variant=None, progress=print):
         if progress:
             progress(f'[{number}/{len(protocol.steps)}] {step.label}: deviation '
                      f'{100 * figures["relative_deviation"]:.1f} %, Fz on the fixture '
-                     f'{settled.load[2]:.0f} N', flush=True)
+                     f'{settled.load[2]:.0f} N, {stability.unstable_modes} unstable modes',
+                     flush=True)
     return results, traces
 
 
-def write_report(results, traces, out, title, static_model_name):
-    """Write report.md, deviation.csv and the plots of one run into `out`."""
+def write_report(results, traces, out, title, static_model_name, fixture='rigid',
+                 load_map=None):
+    """
+    Write report.md, deviation.csv and the plots of one run into `out`.
+
+    load_map: the static model's N (rows x 6); with it the report adds the joint-moment
+    deviation |N (w_dynamic - w_static)| / |N w_static| of each step.
+    """
     out = pathlib.Path(out)
     out.mkdir(parents=True, exist_ok=True)
     with open(out / 'deviation.csv', 'w', newline='') as handle:
         writer = csv.writer(handle, lineterminator='\n')
         writer.writerow(['label', 'settled', 'settling_time_s', 'relative_deviation']
                         + [f'requested_{a}' for a in AXES] + [f'static_{a}' for a in AXES]
-                        + [f'dynamic_{a}' for a in AXES] + ['skull_mm', 'skull_deg'])
+                        + [f'dynamic_{a}' for a in AXES]
+                        + ['skull_mm', 'skull_deg', 'unstable_modes'])
         for r in results:
             writer.writerow([r['label'], int(r['settled']), f'{r["settling_time"]:.3f}',
                              f'{r["figures"]["relative_deviation"]:.5f}']
                             + [f'{v:.4f}' for v in np.concatenate(
                                 [r['requested'], r['static'], r['dynamic']])]
-                            + [f'{r["skull_mm"]:.5f}', f'{r["skull_deg"]:.5f}'])
+                            + [f'{r["skull_mm"]:.5f}', f'{r["skull_deg"]:.5f}',
+                               r['unstable_modes']])
     deviations = np.array([r['figures']['relative_deviation'] for r in results])
     lines = [f'# {title}', '',
-             f'Static model: {static_model_name}. Generated by `python -m '
-             "neck_bringup.static_dynamic`: the validation graph's isometric task in one "
-             'process (same steady-state and deviation code as the validator node).', '',
+             f'Static model: {static_model_name}. Fixture: {fixture}. Generated by `python -m '
+             f'neck_bringup.static_dynamic --static-model {static_model_name} --fixture '
+             f"{fixture}`: the validation graph's isometric task in one process (same "
+             'steady-state and deviation code as the validator node).', '',
              f'Largest deviation: {100 * np.nanmax(deviations):.1f} %', '',
              f'Mean deviation: {100 * np.nanmean(deviations):.1f} %', '',
              '| step | static along request | dynamic along request | deviation | '
-             'fixture Fz (N) | residual moment (N m) | settled (s) | skull motion |',
-             '|---|---|---|---|---|---|---|---|']
+             'joint-moment deviation | fixture Fz (N) | residual moment (N m) | '
+             'unstable modes at neutral | settled (s) | skull motion |',
+             '|---|---|---|---|---|---|---|---|---|---|']
     for r in results:
         requested = r['requested']
         unit = requested / np.linalg.norm(requested)
         residual = np.linalg.norm(r['dynamic'][3:] - r['static'][3:])
+        softest = r['softest_dof']
+        joint = (f'{100 * joint_moment_deviation(load_map, r["static"], r["dynamic"]):.1f} %'
+                 if load_map is not None else '')
         lines.append(
             f'| {r["label"]} | {unit @ r["static"]:.1f} | {unit @ r["dynamic"]:.1f} | '
-            f'{100 * r["figures"]["relative_deviation"]:.1f} % | {r["dynamic"][2]:.0f} | '
-            f'{residual:.2f} | {"yes" if r["settled"] else "no"} '
+            f'{100 * r["figures"]["relative_deviation"]:.1f} % | {joint} | '
+            f'{r["dynamic"][2]:.0f} | {residual:.2f} | {r["unstable_modes"]}'
+            f'{f" ({softest})" if r["unstable_modes"] else ""} | '
+            f'{"yes" if r["settled"] else "no"} '
             f'({r["settling_time"]:.2f}) | {r["skull_mm"]:.4f} mm, {r["skull_deg"]:.4f} deg |')
     lines += ['', 'Along the request: forces in N, axial rotation in N m. The fixture Fz is the '
-              "vertical force the welded skull puts on the fixture, which the static model's "
-              'equations do not contain; the residual moment is |M_dynamic - M_static|.', '',
+              "vertical force the held skull puts on the fixture, which the static model's "
+              'equations do not contain; the residual moment is |M_dynamic - M_static|. The '
+              'joint-moment deviation compares the joint moments the two head loads impose, '
+              '|N (w_dynamic - w_static)| / |N w_static|, the quantity Eqs. 8-9 control: a '
+              'vertical head force and a sagittal force-moment pair give nearly the same joint '
+              'moments (N is nearly singular there), so the along-request force of a welded '
+              'head is set by how the fixture and the spine share the compression. Unstable '
+              "modes: negative eigenvalues of the held neck's stiffness at neutral under the "
+              "step's activations (neck_sim.stability), with the DOF that dominates the "
+              'softest mode.', '',
               '![fixture load over time](wrench_over_time.png)', '',
               '![joint rotations at steady state](joint_rotations.png)', '']
     (out / 'report.md').write_text('\n'.join(lines))
     _plots(results, traces, out)
     return float(np.nanmax(deviations)), float(np.nanmean(deviations))
+
+
+def joint_moment_deviation(load_map, static, dynamic):
+    """Return |N (dynamic - static)| / |N static| for head loads [N, N m] (6-vectors)."""
+    along = np.linalg.norm(load_map @ static)
+    return float(np.linalg.norm(load_map @ (dynamic - static)) / along) if along > 0 else 0.0
 
 
 def _plots(results, traces, out):
@@ -192,6 +234,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--protocol', default=str(REPO / 'config/protocols/paper.yaml'))
     parser.add_argument('--static-model', default='paper', choices=['paper', 'atlas'])
+    parser.add_argument('--fixture', default='rigid', choices=['rigid', 'vertical_free'])
     parser.add_argument('--out', default=str(REPO / 'docs/verification/static_dynamic'))
     args = parser.parse_args(argv)
     from neck_muscle_allocator.static_model import (STATIC_MODEL_FILES, StaticModel,
@@ -203,9 +246,10 @@ def main(argv=None):
         print(f'static_dynamic: {error}', file=sys.stderr)
         return 2
     started = time.monotonic()
-    results, traces = run_protocol(protocol, static_model)
+    results, traces = run_protocol(protocol, static_model, fixture=args.fixture)
     largest, mean = write_report(results, traces, args.out,
-                                 f'Static vs dynamic: {protocol.name}', args.static_model)
+                                 f'Static vs dynamic: {protocol.name}', args.static_model,
+                                 args.fixture, static_model.load_map)
     print(f'largest deviation {100 * largest:.1f} %, mean {100 * mean:.1f} % '
           f'({time.monotonic() - started:.0f} s); report: {args.out}/report.md')
     return 0

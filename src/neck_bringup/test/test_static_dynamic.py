@@ -39,3 +39,22 @@ def test_missing_protocol_is_a_clear_error(tmp_path, capsys):
                                 '--out', str(out)]) == 2
     assert 'none.yaml' in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_vertical_free_fixture_run_reports_it(tmp_path):
+    """The carriage fixture: no vertical load, the fixture and joint moments in the report."""
+    protocol = Protocol('one_step', 'full', 0.2,
+                        [Step('extension_50', 1.0, direction='extension', fraction=0.5)])
+    model = StaticModel.load()
+    results, traces = static_dynamic.run_protocol(protocol, model, progress=None,
+                                                  fixture='vertical_free')
+    (result,) = results
+    assert abs(result['dynamic'][2]) < 0.5
+    assert result['unstable_modes'] == 0
+    static_dynamic.write_report(results, traces, tmp_path, 'test', 'paper', 'vertical_free',
+                                model.load_map)
+    text = (tmp_path / 'report.md').read_text()
+    assert 'Fixture: vertical_free' in text
+    expected = static_dynamic.joint_moment_deviation(model.load_map, result['static'],
+                                                     result['dynamic'])
+    assert f'| {100 * expected:.1f} % |' in text

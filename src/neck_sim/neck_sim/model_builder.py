@@ -26,6 +26,7 @@ import numpy as np
 
 DATA_DIR = pathlib.Path(__file__).resolve().parent / 'data'
 MESH_DIR = DATA_DIR / 'meshes'
+FIXTURES = ('rigid', 'vertical_free')
 CHAIN = ['T1', 'C7', 'C6', 'C5', 'C4', 'C3', 'C2', 'C1', 'skull']
 JOINT_NAMES = {child: f'{parent}_{child}' for parent, child in zip(CHAIN, CHAIN[1:])}
 AXES = (('tx', 'slide', '1 0 0'), ('ty', 'slide', '0 1 0'), ('tz', 'slide', '0 0 1'),
@@ -140,7 +141,8 @@ def _fmt(values):
     return ' '.join(f'{v:.6g}' for v in values)
 
 
-def build_mjcf(data, tables, timestep=1e-3, integrator='implicitfast', include_meshes=True):
+def build_mjcf(data, tables, timestep=1e-3, integrator='implicitfast', include_meshes=True,
+               fixture='rigid'):
     """
     Return the MJCF text of the neck.
 
@@ -210,19 +212,32 @@ def build_mjcf(data, tables, timestep=1e-3, integrator='implicitfast', include_m
             ElementTree.SubElement(element, 'site', name=site_name, pos=_fmt(point),
                                    **{'class': cls})
         parent_element, parent_origin = element, origin
+    # The head COG in the T1 (world) frame: the fixture's anchor.
+    head_cog = data.bodies['skull']['origin'] + data.mass_properties('skull')[1]
+    if fixture not in FIXTURES:
+        raise ModelDataError(f'fixture {fixture!r}: expected one of {", ".join(FIXTURES)}')
+    if fixture == 'vertical_free':
+        carriage = ElementTree.SubElement(world, 'body', name='fixture_carriage',
+                                          pos=_fmt(head_cog), gravcomp='1')
+        ElementTree.SubElement(carriage, 'inertial', pos='0 0 0', mass='0.1',
+                               diaginertia='1e-4 1e-4 1e-4')
+        ElementTree.SubElement(carriage, 'joint', name='fixture_vertical', type='slide',
+                               axis='0 0 1', damping='0')
     tendon = ElementTree.SubElement(root, 'tendon')
     for name, points, cls in elements:
         spatial = ElementTree.SubElement(tendon, 'spatial', name=name, **{'class': cls})
         for index in range(len(points)):
             ElementTree.SubElement(spatial, 'site', site=f'{name}_p{index}')
-    _, head_com = data.mass_properties('skull')
     equality = ElementTree.SubElement(root, 'equality')
     # A rigid fixture (de Bruijn 2016 section 7: the skull rigidly fixed): MuJoCo's default
     # weld (solref 0.02, solimp 0.9 0.95) let the skull move 10-23 mm and 3-9 deg under MVC
     # loads; a time constant of two steps with impedance 0.9999 keeps it below 0.001 mm and
     # 0.001 deg (test_fixture_is_rigid_under_mvc_loads).
     ElementTree.SubElement(equality, 'weld', name='head_fixture', body1='skull',
-                           anchor=_fmt(head_com), active='false',
+                           **({'body2': 'fixture_carriage'} if fixture == 'vertical_free'
+                              else {}),
+                           anchor='0 0 0' if fixture == 'vertical_free' else _fmt(head_cog),
+                           active='false',
                            solref=f'{2 * timestep:g} 1', solimp='0.9999 0.9999 0.001 0.5 2')
     ElementTree.indent(root)
     return ElementTree.tostring(root, encoding='unicode') + '\n'

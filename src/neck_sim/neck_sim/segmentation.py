@@ -97,6 +97,9 @@ VIA_POINT_NOTES = {
             f'it passes (down to {lowest}), fixed to them: belly along the tubercles (anatomy '
             'texts; placement estimated)'
     for muscle, lowest in (('levator_scapulae', 'C5'), ('splenius_cervicis', 'C6'))}
+FOLLOWER_NOTE = ('curved path: via points where the neutral line crosses the mid-height of '
+                 'the vertebrae it spans, fixed to them (de Bruijn 2016 section 3; Suderman and '
+                 'Vasavada 2012, J Biomech 45:400)')
 LEVEL_BODIES = ['C1', 'C2', 'C3', 'C4', 'C5', 'C6', 'C7', 'T1', 'T2']
 HYOID_SOURCE = 'HYOID 1.2 (Mortensen et al. 2018, MIT)'
 LANDMARK_SOURCE = 'landmarks from the HYOID meshes (vertebra_landmarks.csv)'
@@ -500,10 +503,47 @@ def segment_pcsa(anatomy, strength_rule=DEFAULT_STRENGTH_RULE):
     return result
 
 
+def follower_path(points, anatomy):
+    """
+    Return `points` [(body, world point [m])] with a via point on every vertebra it spans.
+
+    Each straight piece between consecutive points on bodies a and b of CHAIN gets, for every
+    body strictly between them, the point where the piece crosses that vertebra's mid-height
+    (halfway between its own joint and the next one up), fixed to that vertebra. In neutral
+    the points lie on the line, so lengths and moment arms do not change; under motion the
+    path follows the spine (de Bruijn 2016 section 3: via points fixed to intermediate
+    vertebrae, so that paths stay curved; Suderman and Vasavada 2012). Without them a muscle
+    spanning several joints pulls along a fixed chord, a compression the soft ligamentous
+    spine cannot carry (it buckles under about 10 N in vitro, Panjabi et al. 1998, Clin
+    Biomech 13:11); a path through the vertebrae acts as a follower load, which the spine
+    carries (Patwardhan et al. 2000, Spine 25:1548). Pieces that do not cross a mid-height
+    (running below or above it) get no point there.
+    """
+    index = {body: i for i, body in enumerate(CHAIN)}
+    mid_height = {body: 0.5 * (anatomy.origin[body][2] + anatomy.origin[above][2])
+                  for body, above in zip(CHAIN[1:-1], CHAIN[2:])}
+    path = [points[0]]
+    for (body_a, start), (body_b, end) in zip(points, points[1:]):
+        low, high = sorted((index[body_a], index[body_b]))
+        vias = []
+        for body in CHAIN[low + 1:high]:
+            rise = end[2] - start[2]
+            t = (mid_height[body] - start[2]) / rise if abs(rise) > 1e-9 else -1.0
+            if 0.0 < t < 1.0:
+                vias.append((t, body, start + t * (end - start)))
+        path += [(body, point) for _, body, point in sorted(vias, key=lambda v: v[0])]
+        path.append((body_b, end))
+    return path
+
+
 def segment_rows(anatomy, strength_rule=DEFAULT_STRENGTH_RULE):
     """Return the muscle_segments.csv rows (dicts), one per path point, right side only."""
     rows = []
     for muscle, segment, points, pcsa, source in segment_pcsa(anatomy, strength_rule):
+        curved = follower_path(points, anatomy)
+        if len(curved) > len(points):
+            source += f'; {FOLLOWER_NOTE}'
+        points = curved
         name = f'{muscle}_{segment}'
         world = np.array([p[1] for p in points])
         length = float(np.linalg.norm(np.diff(world, axis=0), axis=1).sum())

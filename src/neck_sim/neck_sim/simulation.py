@@ -43,6 +43,9 @@ class ModelOptions:
     # Integrate the stiff passive laws and the muscles' force-velocity damping implicitly
     # (implicit and implicitfast integrators only; see NeckSimulation._apply_forces).
     implicit_stiffness: bool = True
+    # 'rigid': the skull welded to the world; 'vertical_free': welded to a carriage that
+    # slides freely along z (see model_builder.build_mjcf).
+    fixture: str = 'rigid'
     data_dir: str = str(DATA_DIR)
 
 
@@ -57,7 +60,8 @@ class NeckModel:
         self.tables = ModelTables(self.options.data_dir, origins)
         self.xml = build_mjcf(self.data, self.tables, timestep=self.options.timestep,
                               integrator=self.options.integrator,
-                              include_meshes=self.options.include_meshes)
+                              include_meshes=self.options.include_meshes,
+                              fixture=self.options.fixture)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.muscle_names = self.tables.muscle_names
         self.n_muscles = len(self.tables.muscles)
