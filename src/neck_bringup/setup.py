@@ -17,6 +17,7 @@ setup(
         # The project's parameter files live in config/ at the repository root.
         ('share/' + package_name + '/config', glob('../../config/*.yaml')),
         ('share/' + package_name + '/config/protocols', glob('../../config/protocols/*.yaml')),
+        ('share/' + package_name + '/config/sweeps', glob('../../config/sweeps/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -33,6 +34,8 @@ setup(
             'demo_listener = neck_bringup.demo_nodes:listener_main',
             'validator = neck_bringup.validator_node:main',
             'experiment = neck_bringup.experiment_node:main',
+            'sweep = neck_bringup.sweep:main',
+            'sweep_studies = neck_bringup.sweep_studies:main',
         ],
     },
 )

@@ -40,21 +40,23 @@ SAMPLE_PERIOD = 0.01  # [s] of simulated time: the simulator's publish_rate of 1
 AXES = ('Fx', 'Fy', 'Fz', 'Mx', 'My', 'Mz')
 
 
-def run_protocol(protocol, static_model, variant=None, progress=print, fixture='rigid'):
+def run_protocol(protocol, static_model, variant=None, progress=print, fixture='rigid',
+                 neck_model=None):
     """
     Play `protocol` in the dynamic model; return (results, traces).
 
     results: one dict per step (label, requested, static, dynamic 6-vectors [N, N m],
     comparison figures, settled, settling_time [s], rotations (8, 3) [deg], skull motion
     [mm, deg], unstable_modes and softest_dof at neutral); fixture: 'rigid' or
-    'vertical_free' (see the module docstring); traces: {label: (times [s], loads (n, 6))}
+    'vertical_free' (see the module docstring); neck_model: a NeckModel built with that
+    fixture (default: the shipped model); traces: {label: (times [s], loads (n, 6))}
     over each whole hold.
     """
     from neck_muscle_allocator.allocator import MuscleAllocator
     from neck_sim.simulation import ModelOptions, NeckModel, NeckSimulation
     from neck_sim.stability import held_stability
     allocator = MuscleAllocator(static_model, variant or protocol.variant)
-    neck = NeckModel(ModelOptions(fixture=fixture))
+    neck = neck_model or NeckModel(ModelOptions(fixture=fixture))
     sim = NeckSimulation(neck)
     sim.set_fixture(True)
     steps_per_sample = int(round(SAMPLE_PERIOD / neck.model.opt.timestep))

@@ -25,6 +25,7 @@ import json
 import pathlib
 import re
 import sys
+import zipfile
 
 import numpy as np
 
@@ -93,8 +94,18 @@ class StaticModel:
                 arrays = {k: data[k].astype(float) for k in (
                     'icr', 'pcsa', 'mass', 'max_force', 'moment_arms', 'passive_moment',
                     'load_map', 'head_cog')}
-        except (OSError, ValueError, KeyError, json.JSONDecodeError) as error:
-            raise StaticModelError(f'static model file {path} is corrupt: {error}') from None
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as error:
+            # A truncated, bit-flipped or foreign file; json.JSONDecodeError is a ValueError.
+            raise StaticModelError(f'static model file {path} is corrupt: '
+                                   f'{type(error).__name__}: {error}') from None
+        if not isinstance(header, dict):
+            raise StaticModelError(f'static model file {path} is corrupt: header is not a '
+                                   'mapping')
+        missing = [k for k in ('format_version', 'joint_names', 'muscle_names',
+                               'muscle_groups', 'sigma_max', 'model_hash') if k not in header]
+        if missing:
+            raise StaticModelError(f'static model file {path} is corrupt: header lacks '
+                                   f'{", ".join(missing)}')
         if header.get('format_version') != FORMAT_VERSION:
             raise StaticModelError(f'{path}: format version {header.get("format_version")}, '
                                    f'expected {FORMAT_VERSION}')
@@ -184,6 +195,33 @@ def moment_arm_matrix(paths, icr, above):
     return matrix
 
 
+def static_arrays(neck_model, data, icr, joint_bodies):
+    """
+    Return (R, M_pas, N, head COG) about the joint centres `icr` (n_joints, 3) [m].
+
+    `data`: the dynamic model's neutral state (after mj_forward); joint_bodies: {joint:
+    (lower body, upper body)} as neck_sim.icr.JOINT_SETS. R [m], M_pas [N m], N [m | 1] and
+    the head COG [m] as in the StaticModel fields.
+    """
+    paths = muscle_paths(neck_model, data)
+    above = above_sets(neck_model, joint_bodies)
+    moment_arms = moment_arm_matrix(paths, icr, above)
+    gravity = np.array(GRAVITY)
+    passive = np.zeros(3 * len(joint_bodies))
+    for j, joint in enumerate(joint_bodies):
+        for body in above[joint]:
+            weight = neck_model.model.body_mass[body] * gravity
+            passive[3 * j:3 * j + 3] += np.cross(data.xipos[body] - icr[j], weight)
+    f_pe = neck_model.muscles.forces(np.zeros(neck_model.n_muscles),
+                                     data.ten_length[neck_model.muscle_slice],
+                                     np.zeros(neck_model.n_muscles))[2]
+    passive += moment_arms.T @ f_pe
+    head_cog = data.site_xpos[neck_model.head_cog_site].copy()
+    load_map = np.vstack([np.hstack([_skew(head_cog - icr[j]), np.eye(3)])
+                          for j in range(len(joint_bodies))])
+    return moment_arms, passive, load_map, head_cog
+
+
 def build_static_model(neck_model=None, icr_result=None, joint_set='paper'):
     """
     Build the static model from the dynamic one (ICRs from neck_sim.icr unless given).
@@ -201,22 +239,8 @@ def build_static_model(neck_model=None, icr_result=None, joint_set='paper'):
     origins = {name: neck_model.data.bodies[name]['origin'] for name in neck_model.data.bodies}
     icr = np.array([origins[lower] + icr_result[joint]['icr_body_frame']
                     for joint, (lower, _) in joint_bodies.items()])
-    paths = muscle_paths(neck_model, data)
-    above = above_sets(neck_model, joint_bodies)
-    moment_arms = moment_arm_matrix(paths, icr, above)
-    gravity = np.array(GRAVITY)
-    passive = np.zeros(3 * len(joint_bodies))
-    for j, joint in enumerate(joint_bodies):
-        for body in above[joint]:
-            weight = neck_model.model.body_mass[body] * gravity
-            passive[3 * j:3 * j + 3] += np.cross(data.xipos[body] - icr[j], weight)
-    f_pe = neck_model.muscles.forces(np.zeros(neck_model.n_muscles),
-                                     data.ten_length[neck_model.muscle_slice],
-                                     np.zeros(neck_model.n_muscles))[2]
-    passive += moment_arms.T @ f_pe
-    head_cog = data.site_xpos[neck_model.head_cog_site].copy()
-    load_map = np.vstack([np.hstack([_skew(head_cog - icr[j]), np.eye(3)])
-                          for j in range(len(joint_bodies))])
+    moment_arms, passive, load_map, head_cog = static_arrays(neck_model, data, icr,
+                                                             joint_bodies)
     return StaticModel(
         joint_names=list(joint_bodies), icr=icr, muscle_names=list(neck_model.muscle_names),
         muscle_groups=list(neck_model.muscle_groups), pcsa=neck_model.muscles.pcsa.copy(),

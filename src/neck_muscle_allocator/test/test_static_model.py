@@ -96,3 +96,31 @@ def test_round_trip_and_bad_files(stored, tmp_path):
     (tmp_path / 'corrupt.npz').write_bytes(b'not a zip file')
     with pytest.raises(StaticModelError, match='corrupt'):
         StaticModel.load(tmp_path / 'corrupt.npz')
+
+
+def test_corrupt_files_are_refused_with_the_path(tmp_path):
+    """Truncated, empty, bit-flipped or header-less files: StaticModelError naming the path."""
+    import json
+
+    import numpy as np
+    from neck_muscle_allocator.static_model import (STATIC_MODEL_FILE, StaticModel,
+                                                    StaticModelError)
+    import pytest
+    original = STATIC_MODEL_FILE.read_bytes()
+    flipped = bytearray(original)
+    flipped[len(flipped) // 2] ^= 0xFF
+    with np.load(STATIC_MODEL_FILE) as data:
+        arrays = {k: data[k] for k in data.files}
+    header = json.loads(str(arrays['header']))
+    del header['muscle_names']
+    arrays['header'] = np.array(json.dumps(header))
+    for name, content in (('truncated', original[:len(original) // 3]), ('empty', b''),
+                          ('flipped', bytes(flipped))):
+        path = tmp_path / f'{name}.npz'
+        path.write_bytes(content)
+        with pytest.raises(StaticModelError, match=str(path)):
+            StaticModel.load(path)
+    keyless = tmp_path / 'keyless.npz'
+    np.savez(keyless, **arrays)
+    with pytest.raises(StaticModelError, match='lacks muscle_names'):
+        StaticModel.load(keyless)
