@@ -79,3 +79,11 @@ def test_ray_sees_only_loopback():
         capture_output=True, text=True, timeout=30)
     assert code.returncode == 0, code.stderr
     assert code.stdout.strip() == "['lo']"
+
+
+def test_unreachable_cluster_exits_2(tmp_path):
+    """--address of a cluster that does not answer: a clear error at once, not a hang."""
+    out = tmp_path / 'r.csv'
+    code, _, stderr = run([str(REPO / 'config/sweeps/smoke.yaml'), '--out', str(out),
+                           '--address', '127.0.0.1:1'], timeout=60)
+    assert code == 2 and 'does not answer' in stderr

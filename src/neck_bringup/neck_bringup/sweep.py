@@ -141,11 +141,25 @@ def reexec_isolated(argv):
         return 130
 
 
+def check_reachable(address, timeout=5.0):
+    """Raise ConnectionError unless host:port of `address` accepts a TCP connection."""
+    if address == 'auto':
+        return
+    host_port = address.split('://', 1)[-1]
+    host, _, port = host_port.rpartition(':')
+    try:
+        with socket.create_connection((host or '127.0.0.1', int(port)), timeout=timeout):
+            pass
+    except (OSError, ValueError) as error:  # Ray itself would retry for minutes
+        raise ConnectionError(f'{host_port} does not answer ({error})') from None
+
+
 def start_ray(address, num_cpus):
     """Connect to `address`, or start Ray on this machine (loopback namespace, no dashboard)."""
     os.environ.setdefault('RAY_USAGE_STATS_ENABLED', '0')
     import ray
     if address:
+        check_reachable(address)
         ray.init(address=address, log_to_driver=False)
     else:
         ray.init(num_cpus=num_cpus, include_dashboard=False, _node_ip_address='127.0.0.1',
@@ -213,7 +227,8 @@ def main(argv=None):
     parser.add_argument('--num-cpus', type=int, default=None,
                         help='CPUs of the local Ray (default: all)')
     parser.add_argument('--address', default=None,
-                        help='an existing Ray cluster (e.g. ray://host:10001 or auto)')
+                        help="an existing Ray cluster: 'auto' (the one this machine runs), "
+                        'host:port of its head, or ray://host:10001')
     parser.add_argument('--retry-failed', action='store_true',
                         help='run the variants that failed before again')
     args = parser.parse_args(argv)
@@ -241,7 +256,11 @@ def main(argv=None):
                   file=sys.stderr)
             return 2
     started = time.monotonic()
-    total, failed, _ = run(sweep, out, args.num_cpus, args.address, args.retry_failed)
+    try:
+        total, failed, _ = run(sweep, out, args.num_cpus, args.address, args.retry_failed)
+    except ConnectionError as error:
+        print(f'sweep: cannot reach the Ray cluster {args.address}: {error}', file=sys.stderr)
+        return 2
     elapsed = time.monotonic() - started
     print(f'results: {out}')
     print(f'sweep: {total} variants, {failed} failed, '
