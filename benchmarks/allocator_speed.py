@@ -129,6 +129,29 @@ def main(argv=None):
             for direction in MVC_DIRECTIONS:
                 solver.mvc(direction, method)
         print(f'  {method:8s}: {time.perf_counter() - start:6.2f} s for both variants')
+    print('\nLoads beyond strength (flexion direction; answer = INFEASIBLE with the largest '
+          'feasible scale and its activations). Baseline: the proxsuite-first route (the '
+          "allocator's solver='proxqp' mode: proxsuite, then clarabel, then the LP), run up to "
+          '1e4 N (at 1e6 N it took 67 s):')
+    print(f'{"load N":>10s} {"status":>11s} {"scale x load N":>15s} {"answer ms":>10s} '
+          f'{"baseline ms":>12s}')
+    solver = MuscleAllocator(model, 'full')
+    unit = solver.unit_direction('flexion')
+    limit = solver.mvc('flexion')[0]
+    baseline = MuscleAllocator(model, 'full', solver='proxqp')
+    for magnitude in (1.2 * limit, 10 * limit, 1e4, 1e6, 1e30, 1e155, 1e200):
+        start = time.perf_counter()
+        answer = solver.allocate(unit[:3] * magnitude, unit[3:])
+        elapsed = time.perf_counter() - start
+        slow = ''
+        if magnitude <= 1e4:
+            start = time.perf_counter()
+            with warnings.catch_warnings():
+                warnings.simplefilter('ignore')
+                baseline.allocate(unit[:3] * magnitude, unit[3:])
+            slow = f'{1e3 * (time.perf_counter() - start):12.1f}'
+        print(f'{magnitude:10.3g} {answer.status:>11s} {answer.feasible_scale * magnitude:15.2f} '
+              f'{1e3 * elapsed:10.1f} {slow:>12s}')
     return 0
 
 

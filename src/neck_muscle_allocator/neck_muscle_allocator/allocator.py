@@ -50,6 +50,9 @@ TOLERANCE_FLOOR = 0.01  # [N m]
 SOLVER_TOLERANCE = 1e-6
 MVC_FRACTION = 0.999  # activations 'at MVC' are solved at this fraction of the limit
 SOLVERS = ('dual_newton', 'proxqp')
+# Time limits [s] of the generic solvers: an answer (or a reported failure) always comes.
+INTERIOR_POINT_TIME_LIMIT = 1.0
+LP_TIME_LIMIT = 1.0
 REGULARIZATION = (1e-9, 1e-3)  # tried in turn by BandedSeparableQP (see solve)
 PROXQP_GUESS = proxsuite.proxqp.InitialGuess.COLD_START_WITH_PREVIOUS_RESULT
 MVC_DIRECTIONS = {
@@ -100,6 +103,15 @@ def load_vector(force, moment):
     if not np.all(np.isfinite(vector)):
         raise AllocatorInputError('head load has non-finite components')
     return vector
+
+
+def safe_norm(vector):
+    """Return the 2-norm of `vector` without overflow for entries up to the float maximum."""
+    vector = np.asarray(vector, dtype=float)
+    largest = float(np.abs(vector).max()) if vector.size else 0.0
+    if largest == 0.0:
+        return 0.0
+    return largest * float(np.linalg.norm(vector / largest))
 
 
 class BandedSeparableQP:
@@ -269,8 +281,7 @@ class MuscleAllocator:
         variant is exactly the full problem with rows removed (its strength can only be
         higher).
         """
-        return max(self.tolerance * np.linalg.norm(self.model.load_map @ load),
-                   TOLERANCE_FLOOR)
+        return max(self.tolerance * safe_norm(self.model.load_map @ load), TOLERANCE_FLOOR)
 
     def _band(self, load):
         target = self.desired_moments(load) - self.passive
@@ -291,17 +302,26 @@ class MuscleAllocator:
                 and self.residual(activation, load) <= self.band_width(load)
                 + 10 * SOLVER_TOLERANCE)
 
+    def _solve_fast(self, load):
+        """Try the structured fast path only; return (activation, solved?)."""
+        lower, upper = self._band(load)
+        with np.errstate(over='ignore', invalid='ignore'):  # absurd loads: overflow = failure
+            activation = self.fast.solve(lower, upper)
+        if activation is not None and self.residual(activation, load) <= (
+                self.band_width(load) + 10 * SOLVER_TOLERANCE):
+            self.last_solver = 'dual_newton'
+            return activation, True
+        self.fast.lam[:] = 0.0  # a failed solve leaves a poor warm start
+        return activation, False
+
     def solve_qp(self, load):
         """Solve the load-sharing QP for `load`; return (activation, solved?)."""
         lower, upper = self._band(load)
         if self.solver == 'dual_newton':
-            activation = self.fast.solve(lower, upper)
-            if activation is not None and self.residual(activation, load) <= (
-                    self.band_width(load) + 10 * SOLVER_TOLERANCE):
-                self.last_solver = 'dual_newton'
+            activation, solved = self._solve_fast(load)
+            if solved:
                 return activation, True
             # No convergence (an infeasible load, or a hard case): proxsuite decides.
-            self.fast.lam[:] = 0.0
         self.last_solver = 'proxqp'
         activation, solved = self._solve_proxqp(lower, upper, load)
         if not solved:
@@ -323,7 +343,7 @@ class MuscleAllocator:
                 self.cost_linear * self._scale,
                 sparse.csc_matrix(np.vstack([self.matrix, -self.matrix])),
                 np.concatenate([upper, -lower]), lb=np.zeros(len(self.upper)),
-                ub=self.upper, solver='clarabel')
+                ub=self.upper, solver='clarabel', time_limit=INTERIOR_POINT_TIME_LIMIT)
         if x is None:
             return np.zeros(len(self.upper)), False
         activation = np.clip(x, 0.0, self.upper)
@@ -359,10 +379,21 @@ class MuscleAllocator:
             return Allocation(STATUS_INVALID, zeros, zeros, np.full(6, np.nan), 0.0, 0.0,
                               float('nan'), float('nan'), time.perf_counter() - start,
                               str(error))
-        activation, solved = self.solve_qp(load)
+        limit = None  # the largest feasible scale, once the LP has been asked
+        if self.solver == 'dual_newton':
+            # The fast path settles almost every feasible load. When it does not, the strength
+            # LP (about 30 ms whatever the magnitude) decides before any generic QP solver
+            # is tried: those spend seconds (minutes for 1e6 N) proving infeasibility.
+            activation, solved = self._solve_fast(load)
+            if not solved:
+                limit = self.max_scale(load, upper_bound=1.0)
+                if limit is not None and limit >= 1.0 - 1e-6:
+                    activation, solved = self.solve_qp(load)
+        else:
+            activation, solved = self.solve_qp(load)
         status, scale, message = STATUS_OK, 1.0, ''
         if not solved:
-            scale = self.max_scale(load, upper_bound=1.0)
+            scale = limit if limit is not None else self.max_scale(load, upper_bound=1.0)
             if scale is None:
                 zeros = np.zeros(len(self.upper))
                 return Allocation(STATUS_INFEASIBLE, zeros, zeros, load, 0.0, 0.0,
@@ -375,8 +406,9 @@ class MuscleAllocator:
                            f'{MVC_FRACTION:.1%} of it')
             else:
                 status = STATUS_INFEASIBLE
-                message = (f"load beyond the model's strength: {scale:.1%} of it is the "
-                           f'largest feasible; activations are for {MVC_FRACTION:.1%} of that')
+                message = (f"load beyond the model's strength: {100 * scale:.3g} % of it is "
+                           f'the largest feasible; activations are for {MVC_FRACTION:.1%} of '
+                           'that')
             scale = min(scale, 1.0) * MVC_FRACTION
             scaled = load * scale
             activation, solved = self.solve_qp(scaled)
@@ -397,6 +429,14 @@ class MuscleAllocator:
         equilibrium rows (|A x + M_pas - s N w| <= s tol |N w|, floored) and the bounds.
         """
         load = load_vector(load[:3], load[3:])
+        # The LP is posed for the unit load (any finite magnitude, no overflow) and its
+        # scale converted back.
+        magnitude = safe_norm(load)
+        if magnitude == 0.0:
+            return upper_bound if self.feasible(load) else None
+        load = load / magnitude
+        if upper_bound is not None:
+            upper_bound = upper_bound * magnitude
         direction = self.desired_moments(load)
         width = self.tolerance * np.linalg.norm(self.model.load_map @ load)
         n = self.matrix.shape[1]
@@ -409,10 +449,11 @@ class MuscleAllocator:
         bounds = [(0.0, u) for u in self.upper] + [(0.0, upper_bound)]
         cost = np.zeros(n + 1)
         cost[-1] = -1.0
-        result = linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=bounds, method='highs')
+        result = linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=bounds, method='highs',
+                         options={'time_limit': LP_TIME_LIMIT})
         if result.status != 0:
             return None
-        return float(result.x[-1])
+        return float(result.x[-1]) / magnitude
 
     def feasible(self, load):
         """Return True if `load` can be balanced (a feasibility LP, as the stepping method)."""

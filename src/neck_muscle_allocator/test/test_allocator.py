@@ -175,3 +175,23 @@ def test_full_equilibrium_is_not_stronger_than_t1c7(model):
     full, simple = MuscleAllocator(model, 'full'), MuscleAllocator(model, 't1c7')
     for direction in allocator.MVC_DIRECTIONS:
         assert full.mvc(direction)[0] <= simple.mvc(direction)[0] + 1e-6
+
+
+@pytest.mark.parametrize('magnitude', [1e4, 1e6, 1e30, 1e155, 1e200])
+def test_absurd_loads_are_infeasible_with_the_mvc_answer(model, magnitude):
+    """
+    Any finite load far beyond strength: INFEASIBLE, its feasible part is the MVC.
+
+    Above about 1e155 N the squared norms overflowed and the answer was a false OK with zero
+    activations; 1e6 N kept the generic solvers busy for a minute (issue 11).
+    """
+    solver = MuscleAllocator(model, 'full')
+    unit = solver.unit_direction('extension')
+    limit = solver.mvc('extension')[0]
+    answer = solver.allocate(unit[:3] * magnitude, unit[3:])
+    assert answer.status == allocator.STATUS_INFEASIBLE
+    assert answer.feasible_scale * magnitude == pytest.approx(
+        allocator.MVC_FRACTION * limit, rel=1e-6)
+    assert np.all(np.isfinite(answer.activation)) and answer.activation.max() > 0.5
+    assert answer.residual <= answer.tolerance + 1e-5
+    assert solver.last_solver != 'clarabel'  # decided by the LP, not the generic solvers
