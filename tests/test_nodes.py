@@ -118,3 +118,27 @@ def test_allocator_answers_every_load_and_takes_parameters(allocator_node, probe
     assert capped.success and capped.max_scale < response.max_scale
     request.group_caps = []
     assert not call(probe, ComputeMvc, '/neck/compute_mvc', request).success
+
+
+def test_loads_are_answered_during_a_slow_mvc_request(allocator_node, probe):
+    """A stepping MVC sweep (seconds) does not hold up the loads published meanwhile."""
+    probe.subscribe('/neck/muscle_activations', MuscleActivations, QOS)
+    publisher = probe.node.create_publisher(WrenchStamped, '/neck/desired_head_load', QOS)
+    probe.wait_for_subscribers(publisher)
+    call(probe, ComputeMvc, '/neck/compute_mvc', ComputeMvc.Request())  # node is up
+    client = probe.node.create_client(ComputeMvc, '/neck/compute_mvc')
+    request = ComputeMvc.Request()
+    request.direction.force.x = 1.0
+    request.method = 'stepping'  # about 210 feasibility LPs
+    future = client.call_async(request)
+    time.sleep(0.3)  # the sweep is under way
+    for _ in range(5):
+        publisher.publish(_load(50.0))
+    answers = probe.wait_for('/neck/muscle_activations', 5, timeout=30.0)
+    answered_while_busy = not future.done()
+    deadline = time.monotonic() + 60.0
+    while not future.done() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert future.done() and future.result().success
+    assert answered_while_busy, 'the loads waited for the MVC sweep'
+    assert all(a.status == MuscleActivations.STATUS_OK for a in answers[:5])

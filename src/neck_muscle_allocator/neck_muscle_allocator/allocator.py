@@ -49,6 +49,10 @@ TOLERANCE_FLOOR = 0.01  # [N m]
 # conditions]; a row counts as met if inside its band widened by this much.
 SOLVER_TOLERANCE = 1e-6
 MVC_FRACTION = 0.999  # activations 'at MVC' are solved at this fraction of the limit
+# A load within this fraction above its strength limit counts as 'at the limit' (answered at
+# MVC_FRACTION of the limit, status OK): there the feasible set is nearly a point, and the
+# generic solvers took 0.5-1.2 s to settle it.
+LIMIT_MARGIN = 1e-3
 SOLVERS = ('dual_newton', 'proxqp')
 # Time limits [s] of the generic solvers: an answer (or a reported failure) always comes.
 INTERIOR_POINT_TIME_LIMIT = 1.0
@@ -386,9 +390,13 @@ class MuscleAllocator:
             # is tried: those spend seconds (minutes for 1e6 N) proving infeasibility.
             activation, solved = self._solve_fast(load)
             if not solved:
-                limit = self.max_scale(load, upper_bound=1.0)
-                if limit is not None and limit >= 1.0 - 1e-6:
+                limit = self.max_scale(load, upper_bound=1.0 + LIMIT_MARGIN)
+                if limit is not None and limit >= 1.0 + LIMIT_MARGIN - 1e-9:
+                    # Clearly inside the strength envelope: a hard case for the fast path.
+                    limit = None
                     activation, solved = self.solve_qp(load)
+                # Within LIMIT_MARGIN of the limit (an MVC step) or beyond it: solved below
+                # at MVC_FRACTION of the largest feasible load, where the fast path works.
         else:
             activation, solved = self.solve_qp(load)
         status, scale, message = STATUS_OK, 1.0, ''
@@ -406,7 +414,7 @@ class MuscleAllocator:
                            f'{MVC_FRACTION:.1%} of it')
             else:
                 status = STATUS_INFEASIBLE
-                message = (f"load beyond the model's strength: {100 * scale:.3g} % of it is "
+                message = (f"load beyond the model's strength: {100 * scale:.4g} % of it is "
                            f'the largest feasible; activations are for {MVC_FRACTION:.1%} of '
                            'that')
             scale = min(scale, 1.0) * MVC_FRACTION

@@ -19,6 +19,7 @@ from neck_muscle_allocator.static_model import STATIC_MODEL_FILE, StaticModel
 from neck_sim.node_support import spin_until_shutdown, vector_to_wrench, wrench_to_vector
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -69,8 +70,13 @@ class AllocatorNode(Node):
         self.solver = self._make_solver({})
         self.add_on_set_parameters_callback(self._on_parameters)
         self.publisher = self.create_publisher(MuscleActivations, ACTIVATION_TOPIC, LOSSLESS)
-        self.create_subscription(WrenchStamped, LOAD_TOPIC, self._on_load, LOSSLESS)
-        self.create_service(ComputeMvc, MVC_SERVICE, self._on_mvc)
+        # Loads and MVC requests in groups of their own, spun by two threads: a load is never
+        # queued behind an MVC sweep (which builds its own MuscleAllocator, so the two share
+        # only the read-only static model). Loads stay in order within their group.
+        self.create_subscription(WrenchStamped, LOAD_TOPIC, self._on_load, LOSSLESS,
+                                 callback_group=MutuallyExclusiveCallbackGroup())
+        self.create_service(ComputeMvc, MVC_SERVICE, self._on_mvc,
+                            callback_group=MutuallyExclusiveCallbackGroup())
         self.answered = 0
         self.get_logger().info(
             f'static model {self.model.model_hash[:12]}: {len(self.model.muscle_names)} '
@@ -167,4 +173,5 @@ class AllocatorNode(Node):
 
 def main(args=None):
     """Run the allocator node until SIGINT/SIGTERM."""
-    return spin_until_shutdown(AllocatorNode, args=args, on_exit=AllocatorNode.report)
+    return spin_until_shutdown(AllocatorNode, args=args, on_exit=AllocatorNode.report,
+                               threads=2)

@@ -12,10 +12,12 @@ from geometry_msgs.msg import Wrench
 import numpy as np
 import rclpy
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor,
+                             SingleThreadedExecutor)
 from rclpy.signals import SignalHandlerOptions
 
 ACK_TIMEOUT_S = 10.0
+STOP_WAIT_S = 1.0  # [s] a stop waits at most this long for callbacks still running
 
 
 def wrench_to_vector(wrench):
@@ -58,7 +60,7 @@ def init_with_stop_flag(args=None):
     return stop
 
 
-def spin_until_shutdown(node_factory, args=None, on_exit=None):
+def spin_until_shutdown(node_factory, args=None, on_exit=None, threads=1):
     """
     Create the node, spin until SIGINT/SIGTERM, flush its publishers, then shut down.
 
@@ -66,16 +68,22 @@ def spin_until_shutdown(node_factory, args=None, on_exit=None):
     reliable publisher can wait until its subscribers (the bag recorder) have acknowledged
     all it sent: a message published just before the stop is not lost with the process.
     node_factory: callable returning a Node; on_exit: optional callable(node) run after
-    spinning (for final reports). Returns 0 so console scripts exit cleanly.
+    spinning (for final reports); threads: more than 1 spins a MultiThreadedExecutor, so that
+    callbacks of different callback groups run side by side (the allocator's MVC service
+    beside its loads); on a stop it waits at most STOP_WAIT_S for callbacks still running.
+    Returns 0 so console scripts exit cleanly.
     """
     stop = init_with_stop_flag(args)
     node = None
     try:
         node = node_factory()
-        executor = SingleThreadedExecutor()
+        executor = (MultiThreadedExecutor(num_threads=threads) if threads > 1
+                    else SingleThreadedExecutor())
         executor.add_node(node)
         while not stop and rclpy.ok():
             executor.spin_once(timeout_sec=0.05)
+        if threads > 1:
+            executor.shutdown(timeout_sec=STOP_WAIT_S)
         for publisher in node.publishers:
             publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
     except (KeyboardInterrupt, ExternalShutdownException):
