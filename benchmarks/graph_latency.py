@@ -1,0 +1,201 @@
+"""
+Latency where users feel it: loads published to the running graph, answers received back.
+
+Starts the simulator (real time, isometric, its defaults) and the allocator as separate
+processes through the runner, in a ROS domain of this run's own on loopback, and a client
+node in this process that publishes /neck/desired_head_load and subscribes
+/neck/muscle_activations. The round trip is measured in one clock: the request's header stamp
+(system time when published) to the answer's receipt here (system time in the callback);
+answers are matched to requests by stamp. The allocator's own solve time comes from the
+answers (solve_time). Sequences:
+
+  * protocol: the paper's protocol loads (MVC and 50 % MVC, ten directions), one at a time;
+  * random: random directions at 5-95 % of their strength (exact MVC per direction), one at a
+    time;
+  * beyond: loads 1.2x to 1e6x their strength, one at a time (answer: INFEASIBLE);
+  * burst: a slowly varying load published at 1000 loads/s for 1 s, then every answer that
+    comes within 10 s.
+
+Printed per sequence: loads, answered, round-trip median / p99 / max and solve median / p99
+[ms]; last, `p99 round trip: X ms (all sequences)`. Usage:
+
+    python benchmarks/graph_latency.py [--static-model paper|atlas] [--count 100]
+"""
+
+import argparse
+import pathlib
+import sys
+import threading
+import time
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+
+
+class Client:
+    """Publishes loads with a system-time stamp, records each answer's receipt time."""
+
+    def __init__(self, domain_id):
+        """Create the node in its own context; spin it in a background thread."""
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from geometry_msgs.msg import WrenchStamped
+        from neck_msgs.msg import MuscleActivations
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        self.rclpy = rclpy
+        self.wrench_type = WrenchStamped
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node('latency_client', context=self.context)
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
+                         reliability=ReliabilityPolicy.RELIABLE)
+        self.publisher = self.node.create_publisher(WrenchStamped, '/neck/desired_head_load',
+                                                    qos)
+        self.answers = {}  # stamp (ns) -> (receipt ns, solve time s, status)
+        self.cond = threading.Condition()
+        self.node.create_subscription(MuscleActivations, '/neck/muscle_activations',
+                                      self._on_answer, qos)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.running = True
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        while self.running and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def _on_answer(self, msg):
+        received = time.time_ns()
+        stamp = msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
+        with self.cond:
+            self.answers[stamp] = (received, msg.solve_time, msg.status)
+            self.cond.notify_all()
+
+    def publish(self, load):
+        """Publish a load (6-vector, N and N m) stamped now; return the stamp [ns]."""
+        msg = self.wrench_type()
+        msg.header.frame_id = 'head_cog'
+        now = time.time_ns()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now, 10 ** 9)
+        (msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z, msg.wrench.torque.x,
+         msg.wrench.torque.y, msg.wrench.torque.z) = (float(v) for v in load)
+        self.publisher.publish(msg)
+        return now
+
+    def wait(self, stamps, timeout):
+        """Wait until every stamp has an answer or `timeout` [s] passed."""
+        deadline = time.monotonic() + timeout
+        with self.cond:
+            while any(s not in self.answers for s in stamps):
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    return
+                self.cond.wait(min(remaining, 0.1))
+
+    def close(self):
+        """Stop spinning and shut the context down."""
+        self.running = False
+        self.thread.join(timeout=5)
+        self.node.destroy_node()
+        self.rclpy.try_shutdown(context=self.context)
+
+
+def sequences(static_model_name, count, seed=1):
+    """Return {name: [6-vector loads]} computed with the allocator's own static model."""
+    import numpy as np
+    from neck_muscle_allocator.allocator import MuscleAllocator, MVC_DIRECTIONS
+    from neck_muscle_allocator.static_model import STATIC_MODEL_FILES, StaticModel
+    solver = MuscleAllocator(StaticModel.load(STATIC_MODEL_FILES[static_model_name]), 'full')
+    protocol = []
+    for direction in MVC_DIRECTIONS:
+        unit = solver.unit_direction(direction)
+        limit = solver.mvc(direction)[0]
+        protocol += [unit * limit, unit * 0.5 * limit]
+    rng = np.random.default_rng(seed)
+    random, beyond = [], []
+    for index in range(count):
+        unit = rng.normal(size=6)
+        unit[3:] *= 0.05  # moments of N m against forces of 100 N: comparable shares
+        unit /= np.linalg.norm(unit)
+        limit = solver.max_scale(unit)
+        random.append(unit * limit * rng.uniform(0.05, 0.95))
+        if index < count // 4:
+            beyond.append(unit * limit * 10.0 ** rng.uniform(np.log10(1.2), 6.0))
+    base = solver.unit_direction('flexion') * 50.0
+    burst = [base * (1.0 + 0.2 * np.sin(2 * np.pi * k / 1000)) for k in range(1000)]
+    return {'protocol': protocol, 'random': random, 'beyond': beyond, 'burst': burst}
+
+
+def percentile(values, q):
+    """Return the q-th percentile of a list (nan if empty)."""
+    import numpy as np
+    return float(np.percentile(values, q)) if values else float('nan')
+
+
+def main():
+    """Start the graph, run the sequences, print the table."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--static-model', default='paper', choices=['paper', 'atlas'])
+    parser.add_argument('--count', type=int, default=100, help='random loads')
+    args = parser.parse_args()
+    sys.path.insert(0, str(REPO / 'src' / 'neck_bringup'))
+    from neck_bringup.testing import start_runner, unique_domain_id
+    from neck_muscle_allocator.static_model import STATIC_MODEL_FILES
+    domain = unique_domain_id()
+    print(f'computing the load sequences ({args.static_model} static model) ...', flush=True)
+    loads = sequences(args.static_model, args.count)
+    processes = [
+        start_runner(['node', 'neck_sim', 'simulator', '--name', 'neck_simulator'], domain,
+                     name='simulator'),
+        start_runner(['node', 'neck_muscle_allocator', 'allocator', '--name',
+                      'neck_muscle_allocator', '--param',
+                      f'static_model_file:={STATIC_MODEL_FILES[args.static_model]}'],
+                     domain, name='allocator')]
+    client = None
+    try:
+        for process in processes:
+            process.wait_for_line(r'listening|nv = ', timeout=60.0)
+        client = Client(domain)
+        deadline = time.monotonic() + 30.0
+        while client.publisher.get_subscription_count() < 1:
+            if time.monotonic() > deadline:
+                raise TimeoutError('the allocator did not subscribe')
+            time.sleep(0.02)
+        client.wait([client.publish([1.0, 0, 0, 0, 0, 0])], 10.0)  # first answer: warm-up
+        print(f'{"sequence":10s} {"loads":>6s} {"answered":>8s} {"rtt med":>8s} '
+              f'{"rtt p99":>8s} {"rtt max":>8s} {"solve med":>9s} {"solve p99":>9s}  (ms)',
+              flush=True)
+        everything = []
+        for name, sequence in loads.items():
+            stamps = []
+            if name == 'burst':
+                start = time.monotonic()
+                for k, load in enumerate(sequence):
+                    while time.monotonic() < start + k / 1000.0:
+                        pass
+                    stamps.append(client.publish(load))
+                client.wait(stamps, 10.0)
+            else:
+                for load in sequence:
+                    stamp = client.publish(load)
+                    client.wait([stamp], 10.0)
+                    stamps.append(stamp)
+            done = [client.answers[s] for s in stamps if s in client.answers]
+            trips = [(received - s) / 1e6 for s, (received, _, _) in
+                     zip([s for s in stamps if s in client.answers], done)]
+            solves = [1e3 * solve for _, solve, _ in done]
+            everything += trips
+            print(f'{name:10s} {len(stamps):6d} {len(done):8d} {percentile(trips, 50):8.2f} '
+                  f'{percentile(trips, 99):8.2f} {max(trips, default=float("nan")):8.2f} '
+                  f'{percentile(solves, 50):9.2f} {percentile(solves, 99):9.2f}', flush=True)
+        print(f'p99 round trip: {percentile(everything, 99):.2f} ms (all sequences)')
+        return 0
+    finally:
+        if client is not None:
+            client.close()
+        for process in processes:
+            process.stop()
+
+
+if __name__ == '__main__':
+    sys.exit(main())
