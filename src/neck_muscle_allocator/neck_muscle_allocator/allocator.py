@@ -383,14 +383,15 @@ class MuscleAllocator:
             return Allocation(STATUS_INVALID, zeros, zeros, np.full(6, np.nan), 0.0, 0.0,
                               float('nan'), float('nan'), time.perf_counter() - start,
                               str(error))
-        limit = None  # the largest feasible scale, once the LP has been asked
+        limit = at_limit = None  # the largest feasible scale (and the LP's activations there)
         if self.solver == 'dual_newton':
             # The fast path settles almost every feasible load. When it does not, the strength
             # LP (about 30 ms whatever the magnitude) decides before any generic QP solver
             # is tried: those spend seconds (minutes for 1e6 N) proving infeasibility.
             activation, solved = self._solve_fast(load)
             if not solved:
-                limit = self.max_scale(load, upper_bound=1.0 + LIMIT_MARGIN)
+                at_limit = self.limit_solution(load, upper_bound=1.0 + LIMIT_MARGIN)
+                limit = None if at_limit is None else at_limit[0]
                 if limit is not None and limit >= 1.0 + LIMIT_MARGIN - 1e-9:
                     # Clearly inside the strength envelope: a hard case for the fast path.
                     limit = None
@@ -399,6 +400,7 @@ class MuscleAllocator:
                 # at MVC_FRACTION of the largest feasible load, where the fast path works.
         else:
             activation, solved = self.solve_qp(load)
+            at_limit = None
         status, scale, message = STATUS_OK, 1.0, ''
         if not solved:
             scale = limit if limit is not None else self.max_scale(load, upper_bound=1.0)
@@ -417,12 +419,26 @@ class MuscleAllocator:
                 message = (f"load beyond the model's strength: {100 * scale:.4g} % of it is "
                            f'the largest feasible; activations are for {MVC_FRACTION:.1%} of '
                            'that')
-            scale = min(scale, 1.0) * MVC_FRACTION
-            scaled = load * scale
-            activation, solved = self.solve_qp(scaled)
+            if status == STATUS_INFEASIBLE and at_limit is not None:
+                # Beyond strength the answer must come at once (the generic solvers take
+                # 20-150 ms on these nearly point-like feasible sets): the fast path at
+                # MVC_FRACTION of the limit, else the LP's own activations at the limit.
+                fraction = scale * MVC_FRACTION
+                activation, solved = self._solve_fast(load * fraction)
+                if solved:
+                    scale = fraction
+                else:
+                    scale, activation, solved = at_limit[0], at_limit[1], True
+                    self.last_solver = 'lp_vertex'
+                    message = (f"load beyond the model's strength: {100 * scale:.4g} % of it is "
+                               "the largest feasible; activations: the strength LP's vertex "
+                               'there (feasible, not cost-optimal)')
+            else:
+                scale = min(scale, 1.0) * MVC_FRACTION
+                activation, solved = self.solve_qp(load * scale)
             if not solved:
                 status, message = STATUS_SOLVER_ERROR, message + '; QP failed on the scaled load'
-            load_used = scaled
+            load_used = load * scale
         else:
             load_used = load
         return Allocation(status, activation, activation * self.model.max_force, load, scale,
@@ -433,6 +449,15 @@ class MuscleAllocator:
         """
         Return the largest s (<= upper_bound) for which s * load is feasible, or None.
 
+        See limit_solution, which also returns the LP's activations there.
+        """
+        solution = self.limit_solution(load, upper_bound)
+        return None if solution is None else solution[0]
+
+    def limit_solution(self, load, upper_bound=None):
+        """
+        Return (s, activations at s * load) for the largest feasible s (<= upper_bound), or None.
+
         The exact method: one linear program in (x, s), maximize s subject to the banded
         equilibrium rows (|A x + M_pas - s N w| <= s tol |N w|, floored) and the bounds.
         """
@@ -440,8 +465,18 @@ class MuscleAllocator:
         # The LP is posed for the unit load (any finite magnitude, no overflow) and its
         # scale converted back.
         magnitude = safe_norm(load)
-        if magnitude == 0.0:
-            return upper_bound if self.feasible(load) else None
+        if magnitude == 0.0:  # no direction to scale along: feasible or not
+            lower, upper = self._band(load)
+            result = linprog(np.zeros(len(self.upper)),
+                             A_ub=np.vstack([self.matrix, -self.matrix]),
+                             b_ub=np.concatenate([upper, -lower]),
+                             bounds=list(zip(np.zeros(len(self.upper)), self.upper)),
+                             method='highs',
+                             options={'time_limit': LP_TIME_LIMIT})
+            if result.status != 0:
+                return None
+            return (float('inf') if upper_bound is None else upper_bound,
+                    np.clip(result.x, 0.0, self.upper))
         load = load / magnitude
         if upper_bound is not None:
             upper_bound = upper_bound * magnitude
@@ -461,7 +496,9 @@ class MuscleAllocator:
                          options={'time_limit': LP_TIME_LIMIT})
         if result.status != 0:
             return None
-        return float(result.x[-1]) / magnitude
+        # The LP's activations: a vertex of the feasible set at the limit, clipped onto the
+        # bounds against HiGHS's last-digit excursions.
+        return float(result.x[-1]) / magnitude, np.clip(result.x[:-1], 0.0, self.upper)
 
     def feasible(self, load):
         """Return True if `load` can be balanced (a feasibility LP, as the stepping method)."""

@@ -119,7 +119,9 @@ def test_load_beyond_strength_gives_closest_feasible(model):
     limit, _ = solver.mvc('flexion')
     result = solver.allocate([5.0 * limit, 0.0, 0.0], [0.0, 0.0, 0.0])
     assert result.status == allocator.STATUS_INFEASIBLE
-    assert result.feasible_scale == pytest.approx(0.2 * allocator.MVC_FRACTION, rel=1e-4)
+    # The largest feasible fraction: solved at MVC_FRACTION of it by the fast path, or the
+    # strength LP's own activations at the limit itself.
+    assert 0.2 * allocator.MVC_FRACTION * (1 - 1e-4) <= result.feasible_scale <= 0.2 * (1 + 1e-4)
     assert result.residual <= result.tolerance + 1e-5
     assert 0.0 <= result.activation.min() and result.activation.max() <= 1.0
 
@@ -190,8 +192,8 @@ def test_absurd_loads_are_infeasible_with_the_mvc_answer(model, magnitude):
     limit = solver.mvc('extension')[0]
     answer = solver.allocate(unit[:3] * magnitude, unit[3:])
     assert answer.status == allocator.STATUS_INFEASIBLE
-    assert answer.feasible_scale * magnitude == pytest.approx(
-        allocator.MVC_FRACTION * limit, rel=1e-6)
+    feasible = answer.feasible_scale * magnitude
+    assert allocator.MVC_FRACTION * limit * (1 - 1e-6) <= feasible <= limit * (1 + 1e-6)
     assert np.all(np.isfinite(answer.activation)) and answer.activation.max() > 0.5
     assert answer.residual <= answer.tolerance + 1e-5
     assert solver.last_solver != 'clarabel'  # decided by the LP, not the generic solvers
