@@ -183,10 +183,7 @@ def write(results_dir, out):
             ax.set_xlabel('sigma_max (N/cm^2)')
             ax.set_ylabel(LABEL[d])
             ax.grid(alpha=0.3)
-        axes[0].legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(out / 'sigma_max.png', dpi=90)
-        plt.close(fig)
+        _finish(plt, fig, axes, out / 'sigma_max.png')
         lines += ['', '![MVC against sigma_max](sigma_max.png)', '']
     path = results_dir / 'icr_shift.csv'
     if path.is_file():
@@ -209,10 +206,7 @@ def write(results_dir, out):
             ax.set_xlabel('joint centre shift, + anterior (mm)')
             ax.set_ylabel(LABEL[d])
             ax.grid(alpha=0.3)
-        axes[0].legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(out / 'icr_shift.png', dpi=90)
-        plt.close(fig)
+        _finish(plt, fig, axes, out / 'icr_shift.png')
         lines += ['', '![MVC against joint centre shift](icr_shift.png)', '']
     path = results_dir / 'population.csv'
     if path.is_file():
@@ -265,6 +259,14 @@ def write(results_dir, out):
     report = out / 'report.md'
     report.write_text('\n'.join(lines) + '\n')
     return report
+
+
+def _finish(plt, fig, axes, path):
+    """Put the legend on the first panel, save the figure to `path` and close it."""
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
 
 
 def _tornado(plt, table, path):
