@@ -73,9 +73,9 @@ def allocator_node(domain_id, processes):
     return process
 
 
-def _load(fx, fy=0.0, mz=0.0):
+def _load(fx, fy=0.0, mz=0.0, frame='head_cog'):
     msg = WrenchStamped()
-    msg.header.frame_id = 'head_cog'
+    msg.header.frame_id = frame
     msg.wrench.force.x, msg.wrench.force.y, msg.wrench.torque.z = fx, fy, mz
     return msg
 
@@ -142,3 +142,21 @@ def test_loads_are_answered_during_a_slow_mvc_request(allocator_node, probe):
     assert future.done() and future.result().success
     assert answered_while_busy, 'the loads waited for the MVC sweep'
     assert all(a.status == MuscleActivations.STATUS_OK for a in answers[:5])
+
+
+def test_allocator_frames_and_parameter_ranges(allocator_node, probe):
+    """Loads in t1 are converted, empty or unknown frames refused; ranges refuse values."""
+    probe.subscribe('/neck/muscle_activations', MuscleActivations, QOS)
+    publisher = probe.node.create_publisher(WrenchStamped, '/neck/desired_head_load', QOS)
+    probe.wait_for_subscribers(publisher)
+    call(probe, ComputeMvc, '/neck/compute_mvc', ComputeMvc.Request())  # node is up
+    for msg in (_load(50.0, frame='t1'), _load(50.0, frame=''), _load(50.0, frame='map')):
+        publisher.publish(msg)
+    answers = probe.wait_for('/neck/muscle_activations', 3)
+    assert answers[0].status == MuscleActivations.STATUS_OK
+    assert [a.status for a in answers[1:]] == [MuscleActivations.STATUS_INVALID_INPUT] * 2
+    assert "'map' is not one of head_cog, t1" in answers[2].status_message
+    refused = _set(probe, 'tolerance', ParameterType.PARAMETER_DOUBLE, double_value=2.0)
+    assert not refused.successful
+    assert _set(probe, 'tolerance', ParameterType.PARAMETER_DOUBLE,
+                double_value=0.02).successful

@@ -109,6 +109,36 @@ def load_vector(force, moment):
     return vector
 
 
+# Frames a head load may be given in (header.frame_id), both with the T1 axes: 'head_cog'
+# (at the head COG, the allocator's own) and 't1' (at the T1 origin, the frame of
+# /joint_states). Anything else, the empty name included, is refused.
+LOAD_FRAMES = ('head_cog', 't1')
+ECHO_LIMIT = 64  # characters of an input string repeated in an error message
+
+
+def capped(text, limit=ECHO_LIMIT):
+    """Return repr(text), shortened to about `limit` characters (inputs echoed in errors)."""
+    text = str(text)
+    return repr(text) if len(text) <= limit else repr(text[:limit]) + f'... ({len(text)} chars)'
+
+
+def load_at_head_cog(load, frame_id, head_cog):
+    """
+    Return the head load [F (N); M (N m)] at the head COG from one given in `frame_id`.
+
+    load: 6-vector [F; M], T1 axes; frame_id: one of LOAD_FRAMES ('t1': the moment is about
+    the T1 origin, moved to the head COG `head_cog` [m, T1 frame] as M - head_cog x F).
+    Raise AllocatorInputError for any other frame.
+    """
+    load = np.asarray(load, dtype=float)
+    if frame_id == 'head_cog':
+        return load
+    if frame_id == 't1':
+        return np.concatenate([load[:3], load[3:] - np.cross(head_cog, load[:3])])
+    raise AllocatorInputError(f'frame {capped(frame_id)} is not one of {", ".join(LOAD_FRAMES)} '
+                              '(T1 axes; at the head COG or at the T1 origin)')
+
+
 def safe_norm(vector):
     """Return the 2-norm of `vector` without overflow for entries up to the float maximum."""
     vector = np.asarray(vector, dtype=float)

@@ -2,7 +2,8 @@
 The allocator node: desired head loads in, 258 muscle activations out, MVC on request.
 
 Subscribes /neck/desired_head_load (geometry_msgs/WrenchStamped: the load the head applies to
-the environment, at the head COG, T1 frame axes; frame_id '' or 'head_cog'), publishes
+the environment, T1 axes; frame_id 'head_cog' (at the head COG) or 't1' (at the T1 origin,
+converted), any other frame answered INVALID_INPUT with the reason), publishes
 /neck/muscle_activations (neck_msgs/MuscleActivations), serves /neck/compute_mvc
 (neck_msgs/srv/ComputeMvc). Every load gets an answer: bad loads INVALID_INPUT, loads beyond
 the model's strength INFEASIBLE with the activations of the largest feasible fraction. The
@@ -18,7 +19,7 @@ from neck_muscle_allocator import allocator
 from neck_muscle_allocator.static_model import STATIC_MODEL_FILE, StaticModel
 from neck_sim.node_support import spin_until_shutdown, vector_to_wrench, wrench_to_vector
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -26,7 +27,6 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 LOAD_TOPIC = '/neck/desired_head_load'
 ACTIVATION_TOPIC = '/neck/muscle_activations'
 MVC_SERVICE = '/neck/compute_mvc'
-ACCEPTED_FRAMES = ('', 'head_cog')
 # Keep every request: a burst must not lose loads (each solve takes about a millisecond).
 LOSSLESS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
                       reliability=ReliabilityPolicy.RELIABLE)
@@ -61,7 +61,9 @@ class AllocatorNode(Node):
         self.declare_parameter('variant', 'full', ParameterDescriptor(
             description="equilibrium rows enforced: 'full' (21) or 't1c7' (3)"))
         self.declare_parameter('tolerance', 0.01, ParameterDescriptor(
-            description='[-] allowed residual per row, as a fraction of |M_des|'))
+            description='[-] allowed residual per row, as a fraction of |M_des|',
+            floating_point_range=[FloatingPointRange(from_value=1e-4, to_value=0.5,
+                                                     step=0.0)]))
         self.declare_parameter('caps', [''], ParameterDescriptor(
             description="activation caps 'group:value' ('scapular:0.3'); [''] for none"))
         self.declare_parameter('solver', 'dual_newton', ParameterDescriptor(
@@ -107,14 +109,15 @@ class AllocatorNode(Node):
         return SetParametersResult(successful=True)
 
     def _on_load(self, msg):
-        if msg.header.frame_id not in ACCEPTED_FRAMES:
-            result = allocator.Allocation(
-                allocator.STATUS_INVALID, np.zeros(len(self.model.muscle_names)),
-                np.zeros(len(self.model.muscle_names)), wrench_to_vector(msg.wrench), 0.0, 0.0,
-                float('nan'), float('nan'), 0.0,
-                f'frame {msg.header.frame_id!r} is not the head COG frame {ACCEPTED_FRAMES}')
+        try:
+            load = allocator.load_at_head_cog(wrench_to_vector(msg.wrench),
+                                              msg.header.frame_id, self.model.head_cog)
+        except allocator.AllocatorInputError as error:
+            zeros = np.zeros(len(self.model.muscle_names))
+            result = allocator.Allocation(allocator.STATUS_INVALID, zeros, zeros,
+                                          wrench_to_vector(msg.wrench), 0.0, 0.0,
+                                          float('nan'), float('nan'), 0.0, str(error))
         else:
-            load = wrench_to_vector(msg.wrench)
             result = self.solver.allocate(load[:3], load[3:])
         if result.status != allocator.STATUS_OK:
             self.get_logger().warning(f'load {wrench_to_vector(msg.wrench).tolist()}: '

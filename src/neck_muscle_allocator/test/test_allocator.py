@@ -197,3 +197,25 @@ def test_absurd_loads_are_infeasible_with_the_mvc_answer(model, magnitude):
     assert np.all(np.isfinite(answer.activation)) and answer.activation.max() > 0.5
     assert answer.residual <= answer.tolerance + 1e-5
     assert solver.last_solver != 'clarabel'  # decided by the LP, not the generic solvers
+
+
+def test_loads_in_the_t1_frame_are_moved_to_the_head_cog(model):
+    """A force at the T1 origin is the same force plus p_cog x F less moment at the COG."""
+    cog = model.head_cog
+    at_t1 = np.array([40.0, -10.0, 5.0, 0.5, 1.0, -0.2])
+    at_cog = allocator.load_at_head_cog(at_t1, 't1', cog)
+    assert np.allclose(at_cog[:3], at_t1[:3])
+    # Same moment about any point: about the T1 origin, the COG load gives back at_t1.
+    assert np.allclose(at_cog[3:] + np.cross(cog, at_cog[:3]), at_t1[3:])
+    assert np.array_equal(allocator.load_at_head_cog(at_t1, 'head_cog', cog), at_t1)
+    solver = MuscleAllocator(model, 'full')
+    a = solver.allocate(at_cog[:3], at_cog[3:])
+    assert a.status == allocator.STATUS_OK
+
+
+@pytest.mark.parametrize('frame', ['', 'world', 'x' * 10 ** 6])
+def test_unknown_frames_are_refused_with_a_short_reason(frame):
+    """Empty, unknown or huge frame names: AllocatorInputError, the name capped."""
+    with pytest.raises(AllocatorInputError, match='is not one of head_cog, t1') as error:
+        allocator.load_at_head_cog(np.zeros(6), frame, np.zeros(3))
+    assert len(str(error.value)) < 200

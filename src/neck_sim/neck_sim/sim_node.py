@@ -20,7 +20,7 @@ from neck_sim.checks import activation_vector, InputError
 from neck_sim.node_support import spin_until_shutdown, to_time, vector_to_wrench
 from neck_sim.simulation import ModelOptions, NeckModel, NeckSimulation, SimulationError
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -41,21 +41,31 @@ class SimNode(Node):
     def __init__(self):
         """Declare parameters, build the model, set up topics, services and the loop."""
         super().__init__('neck_simulator')
+        # Ranges in the descriptors: `ros2 param set` and parameter files outside them are
+        # refused by rclpy itself.
         self.declare_parameter('timestep', 1e-3, ParameterDescriptor(
             description='[s] physics timestep (implicitfast; see benchmarks/sim_speed.py)',
-            read_only=True))
+            read_only=True, floating_point_range=[FloatingPointRange(
+                from_value=1e-5, to_value=1e-2, step=0.0)]))
         self.declare_parameter('publish_rate', 100.0, ParameterDescriptor(
             description='[Hz of simulated time] rate of joint states, head wrench and /clock',
-            read_only=True))
+            read_only=True, floating_point_range=[FloatingPointRange(
+                from_value=1.0, to_value=1000.0, step=0.0)]))
         self.declare_parameter('real_time_factor', 1.0, ParameterDescriptor(
-            description='[-] simulated s per wall s; 0 runs as fast as possible'))
+            description='[-] simulated s per wall s; 0 runs as fast as possible',
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=100.0,
+                                                     step=0.0)]))
+        self.declare_parameter('fixture', 'rigid', ParameterDescriptor(
+            description="isometric mode's head fixture: 'rigid' (welded, the paper's) or "
+                        "'vertical_free' (welded to a carriage free along z)", read_only=True))
         self.declare_parameter('mode', 'isometric', ParameterDescriptor(
             description="'isometric' (skull welded at the head COG) or 'free'; changing it "
                         'resets the simulation'))
         self.declare_parameter('start_paused', False, ParameterDescriptor(
             description='start paused (use ~/step or ~/resume)', read_only=True))
         timestep = self.get_parameter('timestep').value
-        self.sim = NeckSimulation(NeckModel(ModelOptions(timestep=timestep)))
+        self.sim = NeckSimulation(NeckModel(ModelOptions(
+            timestep=timestep, fixture=self.get_parameter('fixture').value)))
         self.names = self.sim.neck.muscle_names
         self.dof_names = self.sim.neck.dof_names[self.sim.neck.neck_dofs]
         self.mode = self._checked_mode(self.get_parameter('mode').value)
