@@ -17,7 +17,7 @@ from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor,
 from rclpy.signals import SignalHandlerOptions
 
 ACK_TIMEOUT_S = 10.0
-STOP_WAIT_S = 1.0  # [s] a stop waits at most this long for callbacks still running
+STOP_WAIT_S = 0.5  # [s] a stop waits at most this long for callbacks still running
 
 
 def wrench_to_vector(wrench):
