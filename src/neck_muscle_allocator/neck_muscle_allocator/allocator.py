@@ -339,14 +339,40 @@ class MuscleAllocator:
     def _solve_fast(self, load):
         """Try the structured fast path only; return (activation, solved?)."""
         lower, upper = self._band(load)
-        with np.errstate(over='ignore', invalid='ignore'):  # absurd loads: overflow = failure
-            activation = self.fast.solve(lower, upper)
-        if activation is not None and self.residual(activation, load) <= (
-                self.band_width(load) + 10 * SOLVER_TOLERANCE):
-            self.last_solver = 'dual_newton'
-            return activation, True
+        width = self.band_width(load) + 10 * SOLVER_TOLERANCE
+        # Warm-started from the last multipliers, then (a warm start from a load at the
+        # strength limit is a poor one for the next load) once more from zero.
+        for attempt in range(2):
+            if attempt:
+                self.fast.lam[:] = 0.0
+            with np.errstate(over='ignore', invalid='ignore'):  # absurd loads: overflow = fail
+                activation = self.fast.solve(lower, upper)
+            if activation is not None and self.residual(activation, load) <= width:
+                self.last_solver = 'dual_newton'
+                return activation, True
+            if not self.fast.lam.any():
+                break  # it was a cold start already
         self.fast.lam[:] = 0.0  # a failed solve leaves a poor warm start
         return activation, False
+
+    def _solve_near_limit(self, load, guess):
+        """Solve the QP with the fast path, else proxsuite warm-started from `guess`."""
+        activation, solved = self._solve_fast(load)
+        if solved:
+            return activation, True
+        lower, upper = self._band(load)
+        self.last_solver = 'proxqp'
+        self.qp.update(l=lower, u=upper, update_preconditioner=False)
+        self.qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START
+        try:
+            self.qp.solve(np.clip(guess, 0.0, self.upper), None, None)
+        finally:
+            self.qp.settings.initial_guess = PROXQP_GUESS
+        activation = np.clip(self.qp.results.x, 0.0, self.upper)
+        solved = self._solved(activation, load)
+        if solved:
+            self.fast.lam = -np.asarray(self.qp.results.z[:len(lower)])
+        return activation, solved
 
     def solve_qp(self, load):
         """Solve the load-sharing QP for `load`; return (activation, solved?)."""
@@ -449,20 +475,26 @@ class MuscleAllocator:
                 message = (f"load beyond the model's strength: {100 * scale:.4g} % of it is "
                            f'the largest feasible; activations are for {MVC_FRACTION:.1%} of '
                            'that')
-            if status == STATUS_INFEASIBLE and at_limit is not None:
-                # Beyond strength the answer must come at once (the generic solvers take
-                # 20-150 ms on these nearly point-like feasible sets): the fast path at
-                # MVC_FRACTION of the limit, else the LP's own activations at the limit.
-                fraction = scale * MVC_FRACTION
-                activation, solved = self._solve_fast(load * fraction)
+            if at_limit is not None:
+                # At or beyond the limit the feasible set at MVC_FRACTION of it is nearly a
+                # point: cold, the generic solvers took 20-300 ms (or failed) there. At the
+                # limit (an MVC step, whose activation pattern matters) proxsuite
+                # warm-started from the strength LP's vertex settles it in 13-20 ms with the
+                # same cost. Beyond it the answer must come at once: the fast path only.
+                # The vertex itself (feasible, not cost-optimal) is the answer of last resort.
+                fraction = min(scale, 1.0) * MVC_FRACTION
+                if status == STATUS_INFEASIBLE:
+                    activation, solved = self._solve_fast(load * fraction)
+                else:
+                    activation, solved = self._solve_near_limit(load * fraction,
+                                                                at_limit[1] * MVC_FRACTION)
                 if solved:
                     scale = fraction
                 else:
-                    scale, activation, solved = at_limit[0], at_limit[1], True
+                    scale, activation, solved = min(at_limit[0], 1.0), at_limit[1], True
                     self.last_solver = 'lp_vertex'
-                    message = (f"load beyond the model's strength: {100 * scale:.4g} % of it is "
-                               "the largest feasible; activations: the strength LP's vertex "
-                               'there (feasible, not cost-optimal)')
+                    message += ("; activations: the strength LP's vertex at the limit "
+                                '(feasible, not cost-optimal)')
             else:
                 scale = min(scale, 1.0) * MVC_FRACTION
                 activation, solved = self.solve_qp(load * scale)
