@@ -16,10 +16,12 @@ answers (solve_time). Sequences:
   * burst: a slowly varying load published at 1000 loads/s for 1 s, then every answer that
     comes within 10 s.
 
-Printed per sequence: loads, answered, round-trip median / p99 / max and solve median / p99
-[ms]; last, `p99 round trip: X ms (all sequences)`. Usage:
+Printed per sequence: loads, answered, skipped (load_policy keep_latest), round-trip median /
+p99 / max and solve median / p99 [ms] of the solved ones; last, `p99 round trip: X ms (all
+sequences)`. Usage:
 
     python benchmarks/graph_latency.py [--static-model paper|atlas] [--count 100]
+                                       [--load-policy queue|keep_latest]
 """
 
 import argparse
@@ -29,6 +31,7 @@ import threading
 import time
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
+SKIPPED = 4  # neck_msgs/MuscleActivations.STATUS_SKIPPED
 
 
 class Client:
@@ -137,6 +140,9 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--static-model', default='paper', choices=['paper', 'atlas'])
     parser.add_argument('--count', type=int, default=100, help='random loads')
+    parser.add_argument('--load-policy', default='queue', choices=['queue', 'keep_latest'],
+                        help="the allocator's load_policy (keep_latest: SKIPPED answers are "
+                             'counted, not timed)')
     args = parser.parse_args()
     sys.path.insert(0, str(REPO / 'src' / 'neck_bringup'))
     from neck_bringup.testing import start_runner, unique_domain_id
@@ -149,7 +155,8 @@ def main():
                      name='simulator'),
         start_runner(['node', 'neck_muscle_allocator', 'allocator', '--name',
                       'neck_muscle_allocator', '--param',
-                      f'static_model_file:={STATIC_MODEL_FILES[args.static_model]}'],
+                      f'static_model_file:={STATIC_MODEL_FILES[args.static_model]}',
+                      '--param', f'load_policy:={args.load_policy}'],
                      domain, name='allocator')]
     client = None
     try:
@@ -162,7 +169,7 @@ def main():
                 raise TimeoutError('the allocator did not subscribe')
             time.sleep(0.02)
         client.wait([client.publish([1.0, 0, 0, 0, 0, 0])], 10.0)  # first answer: warm-up
-        print(f'{"sequence":10s} {"loads":>6s} {"answered":>8s} {"rtt med":>8s} '
+        print(f'{"sequence":10s} {"loads":>6s} {"answered":>8s} {"skipped":>7s} {"rtt med":>8s} '
               f'{"rtt p99":>8s} {"rtt max":>8s} {"solve med":>9s} {"solve p99":>9s}  (ms)',
               flush=True)
         everything = []
@@ -180,12 +187,13 @@ def main():
                     stamp = client.publish(load)
                     client.wait([stamp], 10.0)
                     stamps.append(stamp)
-            done = [client.answers[s] for s in stamps if s in client.answers]
-            trips = [(received - s) / 1e6 for s, (received, _, _) in
-                     zip([s for s in stamps if s in client.answers], done)]
-            solves = [1e3 * solve for _, solve, _ in done]
+            answered = [s for s in stamps if s in client.answers]
+            solved = [s for s in answered if client.answers[s][2] != SKIPPED]
+            trips = [(client.answers[s][0] - s) / 1e6 for s in solved]
+            solves = [1e3 * client.answers[s][1] for s in solved]
             everything += trips
-            print(f'{name:10s} {len(stamps):6d} {len(done):8d} {percentile(trips, 50):8.2f} '
+            print(f'{name:10s} {len(stamps):6d} {len(answered):8d} '
+                  f'{len(answered) - len(solved):7d} {percentile(trips, 50):8.2f} '
                   f'{percentile(trips, 99):8.2f} {max(trips, default=float("nan")):8.2f} '
                   f'{percentile(solves, 50):9.2f} {percentile(solves, 99):9.2f}', flush=True)
         print(f'p99 round trip: {percentile(everything, 99):.2f} ms (all sequences)')

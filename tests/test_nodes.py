@@ -160,3 +160,32 @@ def test_allocator_frames_and_parameter_ranges(allocator_node, probe):
     assert not refused.successful
     assert _set(probe, 'tolerance', ParameterType.PARAMETER_DOUBLE,
                 double_value=0.02).successful
+
+
+def test_keep_latest_answers_every_load_skipping_stale_ones(domain_id, processes, probe):
+    """load_policy keep_latest: a burst of slow loads, each answered, the stale ones SKIPPED."""
+    process = start_runner(['node', 'neck_muscle_allocator', 'allocator', '--name',
+                            'neck_muscle_allocator', '--param', 'load_policy:=keep_latest'],
+                           domain_id, name='allocator')
+    processes.append(process)
+    probe.subscribe('/neck/muscle_activations', MuscleActivations, QOS)
+    publisher = probe.node.create_publisher(WrenchStamped, '/neck/desired_head_load', QOS)
+    probe.wait_for_subscribers(publisher)
+    call(probe, ComputeMvc, '/neck/compute_mvc', ComputeMvc.Request())  # node is up
+    count = 60
+    for k in range(count):  # 10x strength: each takes the strength LP (about 10-20 ms)
+        msg = _load(2000.0 + k)
+        msg.header.stamp.nanosec = k + 1
+        publisher.publish(msg)
+    answers = probe.wait_for('/neck/muscle_activations', count, timeout=60.0)
+    statuses = [a.status for a in answers]
+    assert len(answers) == count
+    assert set(statuses) <= {MuscleActivations.STATUS_INFEASIBLE,
+                             MuscleActivations.STATUS_SKIPPED}
+    assert statuses.count(MuscleActivations.STATUS_SKIPPED) >= 1
+    last = max(answers, key=lambda a: a.header.stamp.nanosec)
+    assert last.header.stamp.nanosec == count
+    assert last.status == MuscleActivations.STATUS_INFEASIBLE  # the newest is always solved
+    assert sorted(a.header.stamp.nanosec for a in answers) == list(range(1, count + 1))
+    process.stop()
+    assert 'loads skipped (keep_latest)' in process.output

@@ -88,7 +88,8 @@ class Validator(Recorder):
     def _on_activations(self, msg):
         self.request_time = None
         if msg.status in (MuscleActivations.STATUS_INVALID_INPUT,
-                          MuscleActivations.STATUS_SOLVER_ERROR):
+                          MuscleActivations.STATUS_SOLVER_ERROR,
+                          MuscleActivations.STATUS_SKIPPED):
             self.note = f'status {msg.status}: {msg.status_message}'
             return
         index = {name: i for i, name in enumerate(msg.name)}

@@ -22,6 +22,9 @@ uint8 STATUS_INFEASIBLE = 1
 uint8 STATUS_INVALID_INPUT = 2
 # The solver failed on a valid request; activations are all zero.
 uint8 STATUS_SOLVER_ERROR = 3
+# Not solved: a newer load arrived first and the allocator keeps only the latest
+# (load_policy keep_latest); name, activation and force are empty. Every load is answered.
+uint8 STATUS_SKIPPED = 4
 
 std_msgs/Header header
 

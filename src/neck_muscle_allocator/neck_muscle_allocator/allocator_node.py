@@ -10,7 +10,9 @@ the model's strength INFEASIBLE with the activations of the largest feasible fra
 solving is neck_muscle_allocator.allocator; this node only converts.
 """
 
+import collections
 import json
+import threading
 
 from geometry_msgs.msg import WrenchStamped
 from neck_msgs.msg import MuscleActivations
@@ -30,6 +32,7 @@ MVC_SERVICE = '/neck/compute_mvc'
 # Keep every request: a burst must not lose loads (each solve takes about a millisecond).
 LOSSLESS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
                       reliability=ReliabilityPolicy.RELIABLE)
+LOAD_POLICIES = ('queue', 'keep_latest')
 STATUS_CODES = {allocator.STATUS_OK: MuscleActivations.STATUS_OK,
                 allocator.STATUS_INFEASIBLE: MuscleActivations.STATUS_INFEASIBLE,
                 allocator.STATUS_INVALID: MuscleActivations.STATUS_INVALID_INPUT,
@@ -68,6 +71,15 @@ class AllocatorNode(Node):
             description="activation caps 'group:value' ('scapular:0.3'); [''] for none"))
         self.declare_parameter('solver', 'dual_newton', ParameterDescriptor(
             description="'dual_newton' (fast path, proxsuite fallback) or 'proxqp'"))
+        self.declare_parameter('load_policy', 'queue', ParameterDescriptor(
+            description="'queue': every load solved in order; 'keep_latest': a load that "
+                        'waits while a newer one arrives is answered STATUS_SKIPPED unsolved',
+            read_only=True))
+        self.load_policy = self.get_parameter('load_policy').value
+        if self.load_policy not in LOAD_POLICIES:
+            raise allocator.AllocatorInputError(
+                f'load_policy must be one of {", ".join(LOAD_POLICIES)}, got '
+                f'{allocator.capped(self.load_policy)}')
         self.model = StaticModel.load(self.get_parameter('static_model_file').value)
         self.solver = self._make_solver({})
         self.add_on_set_parameters_callback(self._on_parameters)
@@ -75,7 +87,18 @@ class AllocatorNode(Node):
         # Loads and MVC requests in groups of their own, spun by two threads: a load is never
         # queued behind an MVC sweep (which builds its own MuscleAllocator, so the two share
         # only the read-only static model). Loads stay in order within their group.
-        self.create_subscription(WrenchStamped, LOAD_TOPIC, self._on_load, LOSSLESS,
+        self.skipped = 0
+        self._waiting = collections.deque()
+        self._wake = threading.Condition()
+        self._running = True
+        if self.load_policy == 'keep_latest':
+            # The subscription only takes the load in; a worker solves the newest waiting
+            # one and answers the older ones STATUS_SKIPPED at once.
+            self._worker = threading.Thread(target=self._work, daemon=True)
+            self._worker.start()
+        self.create_subscription(WrenchStamped, LOAD_TOPIC,
+                                 self._on_load if self.load_policy == 'queue'
+                                 else self._take_load, LOSSLESS,
                                  callback_group=MutuallyExclusiveCallbackGroup())
         self.create_service(ComputeMvc, MVC_SERVICE, self._on_mvc,
                             callback_group=MutuallyExclusiveCallbackGroup())
@@ -125,6 +148,45 @@ class AllocatorNode(Node):
         self.publisher.publish(self.to_message(result, msg))
         self.answered += 1
 
+    def _take_load(self, msg):
+        with self._wake:
+            self._waiting.append(msg)
+            self._wake.notify()
+
+    def _work(self):
+        while self._running:
+            with self._wake:
+                while self._running and not self._waiting:
+                    self._wake.wait(0.1)
+                pending = list(self._waiting)
+                self._waiting.clear()
+            if not pending:
+                continue
+            for stale in pending[:-1]:
+                self.publisher.publish(self.skipped_message(stale))
+                self.skipped += 1
+                self.answered += 1
+            self._on_load(pending[-1])
+
+    def skipped_message(self, request):
+        """Return the STATUS_SKIPPED answer to a load superseded before it was solved."""
+        out = MuscleActivations()
+        out.header.stamp = request.header.stamp
+        out.header.frame_id = 'head_cog'
+        out.requested_head_load = request.wrench
+        out.status = MuscleActivations.STATUS_SKIPPED
+        out.status_message = 'skipped: a newer load arrived first (load_policy keep_latest)'
+        out.feasible_scale = float('nan')
+        out.cost = float('nan')
+        out.equilibrium_residual = float('nan')
+        return out
+
+    def stop_worker(self):
+        """Stop the keep-latest worker (it answers what it holds first)."""
+        self._running = False
+        with self._wake:
+            self._wake.notify()
+
     def to_message(self, result, request):
         """Return the MuscleActivations message of an Allocation for `request`."""
         out = MuscleActivations()
@@ -143,9 +205,13 @@ class AllocatorNode(Node):
         return out
 
     def report(self):
-        """Print the published count (for bag completeness checks)."""
+        """Print the published count (for bag completeness checks) and the skipped loads."""
+        self.stop_worker()
         print('neck_muscle_allocator: published '
               + json.dumps({ACTIVATION_TOPIC: self.answered}), flush=True)
+        if self.load_policy == 'keep_latest':
+            print(f'neck_muscle_allocator: {self.skipped} loads skipped (keep_latest)',
+                  flush=True)
 
     def _on_mvc(self, request, response):
         try:

@@ -32,7 +32,9 @@ LOSSLESS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
                       reliability=ReliabilityPolicy.RELIABLE)
 MODES = ('isometric', 'free')
 # Activations of these statuses carry no usable pattern: keep the previous activations.
-UNUSABLE = (MuscleActivations.STATUS_INVALID_INPUT, MuscleActivations.STATUS_SOLVER_ERROR)
+UNUSABLE = (MuscleActivations.STATUS_INVALID_INPUT, MuscleActivations.STATUS_SOLVER_ERROR,
+            MuscleActivations.STATUS_SKIPPED)
+USABLE = (MuscleActivations.STATUS_OK, MuscleActivations.STATUS_INFEASIBLE)
 
 
 class SimNode(Node):
@@ -131,7 +133,12 @@ class SimNode(Node):
 
     def _on_activations(self, msg):
         if msg.status in UNUSABLE:
-            self._event(f'activations with status {msg.status} ignored: {msg.status_message}')
+            self._event(f'activations with status {msg.status} ignored: '
+                        f'{msg.status_message[:200]}')
+            return
+        if msg.status not in USABLE:
+            self.refused += 1
+            self._event(f'activations refused: undefined status {msg.status}', error=True)
             return
         try:
             values = activation_vector(msg.name, msg.activation, self.names, msg.force)
