@@ -58,6 +58,7 @@ class Validator(Recorder):
         self.static_load = np.zeros(6)
         self.note = ''
         self.now = 0.0
+        self.answered_stamp = None  # header stamp of the last answer (= its request's stamp)
         self.published = {'/neck/steady_state_comparison': 0}
         self.comparison_pub = self.create_publisher(
             SteadyStateComparison, '/neck/steady_state_comparison', LOSSLESS)
@@ -83,10 +84,14 @@ class Validator(Recorder):
 
     def _on_request(self, msg):
         self.requested = wrench_to_vector(msg.wrench)
-        self.request_time = self.now
+        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        # The answer (stamped with its request's stamp) can overtake the request: the two
+        # come from different nodes on different topics. Then no answer is missing.
+        self.request_time = None if stamp == self.answered_stamp else self.now
 
     def _on_activations(self, msg):
         self.request_time = None
+        self.answered_stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
         if msg.status in (MuscleActivations.STATUS_INVALID_INPUT,
                           MuscleActivations.STATUS_SOLVER_ERROR,
                           MuscleActivations.STATUS_SKIPPED):
