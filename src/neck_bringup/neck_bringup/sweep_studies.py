@@ -169,21 +169,18 @@ def write(results_dir, out):
         lines += ['', 'Straight-line fit MVC = a sigma_max + b: a proportional law has b = 0.',
                   '', '| direction | a (per N/cm^2) | b | b / MVC at 70 N/cm^2 | max |fit '
                   'error| |', '|---|---|---|---|---|']
-        fig, axes = plt.subplots(1, len(DIRECTIONS), figsize=(4 * len(DIRECTIONS), 3.4))
-        for ax, d in zip(axes, DIRECTIONS):
+        proportional = {}
+        for d in DIRECTIONS:
             mvc = np.array([r[f'mvc_full.{d}'] for r in rows])
             slope, intercept = np.polyfit(sigma * 1e-4, mvc, 1)
             nominal = np.interp(70.0, sigma * 1e-4, mvc)
             error = np.abs(slope * sigma * 1e-4 + intercept - mvc).max()
             lines.append(f'| {d} | {slope:.3f} | {intercept:+.2f} | '
                          f'{100 * intercept / nominal:+.1f} % | {error:.2g} |')
-            ax.plot(sigma * 1e-4, mvc, 'o-', label='model')
-            ax.plot(sigma * 1e-4, nominal * sigma * 1e-4 / 70.0, 'k--', lw=1,
-                    label='proportional through 70')
-            ax.set_xlabel('sigma_max (N/cm^2)')
-            ax.set_ylabel(LABEL[d])
-            ax.grid(alpha=0.3)
-        _finish(plt, fig, axes, out / 'sigma_max.png')
+            proportional[d] = nominal * sigma * 1e-4 / 70.0
+        _curves(plt, sigma * 1e-4, {'model': ('o-', lambda d: [r[f'mvc_full.{d}'] for r in rows]),
+                                    'proportional through 70': ('k--', proportional.get)},
+                'sigma_max (N/cm^2)', out / 'sigma_max.png')
         lines += ['', '![MVC against sigma_max](sigma_max.png)', '']
     path = results_dir / 'icr_shift.csv'
     if path.is_file():
@@ -199,14 +196,9 @@ def write(results_dir, out):
                                                        for d in DIRECTIONS)
                          + f' | {100 * r["reduction.flexion"]:.0f} % | '
                          f'{r["ackland_within_1sd"]:.0f} |')
-        fig, axes = plt.subplots(1, len(DIRECTIONS), figsize=(4 * len(DIRECTIONS), 3.4))
-        for ax, d in zip(axes, DIRECTIONS):
-            ax.plot(shift, [r[f'mvc_full.{d}'] for r in rows], 'o-', label='full')
-            ax.plot(shift, [r[f'mvc_t1c7.{d}'] for r in rows], 's--', label='T1-C7 only')
-            ax.set_xlabel('joint centre shift, + anterior (mm)')
-            ax.set_ylabel(LABEL[d])
-            ax.grid(alpha=0.3)
-        _finish(plt, fig, axes, out / 'icr_shift.png')
+        _curves(plt, shift, {'full': ('o-', lambda d: [r[f'mvc_full.{d}'] for r in rows]),
+                             'T1-C7 only': ('s--', lambda d: [r[f'mvc_t1c7.{d}'] for r in rows])},
+                'joint centre shift, + anterior (mm)', out / 'icr_shift.png')
         lines += ['', '![MVC against joint centre shift](icr_shift.png)', '']
     path = results_dir / 'population.csv'
     if path.is_file():
@@ -261,8 +253,19 @@ def write(results_dir, out):
     return report
 
 
-def _finish(plt, fig, axes, path):
-    """Put the legend on the first panel, save the figure to `path` and close it."""
+def _curves(plt, x, curves, xlabel, path):
+    """
+    Plot one panel per direction of MVC against `x` and save it to `path`.
+
+    curves: {label: (matplotlib style, function direction -> values at x)}.
+    """
+    fig, axes = plt.subplots(1, len(DIRECTIONS), figsize=(4 * len(DIRECTIONS), 3.4))
+    for ax, d in zip(axes, DIRECTIONS):
+        for label, (style, values) in curves.items():
+            ax.plot(x, values(d), style, label=label, lw=1 if style.startswith('k') else 1.5)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(LABEL[d])
+        ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=90)

@@ -175,3 +175,30 @@ def test_dataclass_copy_keeps_cache_clean():
     sweep_variant.static_model_variant({'pcsa_scale.all': 3.0, 'sigma_max': 1e6})
     assert np.array_equal(cached.max_force, before)
     assert dataclasses.is_dataclass(cached)
+
+
+def test_studies_report_from_results(tmp_path):
+    """sweep_studies writes the report and plots from results files in the runner's format."""
+    import csv
+
+    from neck_bringup import sweep_studies
+    results = tmp_path / 'results'
+    results.mkdir()
+    for name, parameter, values in (('sigma_max', 'sigma_max', [6.0e5, 7.0e5, 8.0e5]),
+                                    ('icr_shift', 'icr_shift_ap.all', [-0.002, 0.0, 0.002])):
+        text = (f'name: {name}\nsampling: {{method: grid}}\noutputs: [mvc, moment_arms]\n'
+                f'parameters:\n  {parameter}: {{values: {values}}}\n')
+        description = sweep_spec.load_sweep(write(tmp_path, text, f'{name}.yaml'), GROUPS)
+        with open(results / f'{name}.csv', 'w', newline='') as handle:
+            writer = csv.DictWriter(handle, sweep.result_columns(description))
+            writer.writeheader()
+            for variant in sweep_spec.variants(description):
+                status, error, figures = sweep.run_one(variant, description.outputs, {})
+                writer.writerow({'variant_id': sweep_spec.variant_id(variant),
+                                 'status': status, 'error': error, **variant, **figures})
+    report = sweep_studies.write(results, tmp_path / 'out')
+    text = report.read_text()
+    assert '## MVC against sigma_max' in text and 'antero-posterior' in text
+    assert '| 70 | 208.1 |' in text  # the nominal row of the sigma_max table
+    for plot in ('sigma_max.png', 'icr_shift.png'):
+        assert (tmp_path / 'out' / plot).stat().st_size > 1000
