@@ -104,3 +104,26 @@ def test_environment_keeps_dds_local():
     env = ros_environment(123)
     assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
     assert env['ROS_DOMAIN_ID'] == '123'
+
+
+def test_in_process_verification_reproduces_the_graph(run):
+    """
+    neck_bringup.static_dynamic on the same protocol gives the graph's deviations.
+
+    Within 0.5 percentage points per step (measured: at most 0.18, at the MVC step, where the
+    graph's allocator solves from another warm start; 0.02 or less at 50 %), so the report in
+    docs/verification is the validation graph's answer without ROS.
+    """
+    from neck_bringup import static_dynamic
+    from neck_bringup.experiment import load_protocol
+    from neck_muscle_allocator.static_model import StaticModel
+    final = _final(run[2])
+    results, _ = static_dynamic.run_protocol(load_protocol(str(PROTOCOL)), StaticModel.load(),
+                                             progress=None)
+    compared = 0
+    for result in results:
+        if result['label'] in DIRECTIONS:
+            graph = final[result['label']]['relative_deviation']
+            assert abs(graph - result['figures']['relative_deviation']) < 0.005, result['label']
+            compared += 1
+    assert compared == len(DIRECTIONS)
