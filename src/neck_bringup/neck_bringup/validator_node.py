@@ -19,7 +19,9 @@ from neck_bringup import validation
 from neck_bringup.recorder_node import Recorder, run_recording_node
 from neck_msgs.msg import MuscleActivations, SteadyStateComparison
 from neck_muscle_allocator.static_model import STATIC_MODEL_FILE, StaticModel
-from neck_sim.node_support import stamp_seconds, to_time, vector_to_wrench, wrench_to_vector
+from neck_sim.checks import complete_activation_vector, InputError
+from neck_sim.node_support import (stamp_seconds, to_time, UNUSABLE, USABLE, vector_to_wrench,
+                                   wrench_to_vector)
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
@@ -92,17 +94,19 @@ class Validator(Recorder):
     def _on_activations(self, msg):
         self.request_time = None
         self.answered_stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
-        if msg.status in (MuscleActivations.STATUS_INVALID_INPUT,
-                          MuscleActivations.STATUS_SOLVER_ERROR,
-                          MuscleActivations.STATUS_SKIPPED):
-            self.note = f'status {msg.status}: {msg.status_message}'
+        # Exactly the simulator's rules (neck_sim.sim_node, neck_sim.checks): what it ignores
+        # or refuses is not compared.
+        if msg.status in UNUSABLE:
+            self.note = f'status {msg.status}: {msg.status_message[:200]}'
             return
-        index = {name: i for i, name in enumerate(msg.name)}
+        if msg.status not in USABLE:
+            self.note = f'activations with undefined status {msg.status} ignored'
+            return
         try:
-            self.activation = np.array([msg.activation[index[n]]
-                                        for n in self.static.muscle_names])
-        except (KeyError, IndexError):
-            self.note = 'activations do not match the static model'
+            self.activation = complete_activation_vector(msg.name, msg.activation,
+                                                         self.static.muscle_names, msg.force)
+        except InputError as error:
+            self.note = f'activations refused, as by the simulator: {str(error)[:200]}'
             return
         self.note = ('INFEASIBLE: ' + msg.status_message
                      if msg.status == MuscleActivations.STATUS_INFEASIBLE else '')

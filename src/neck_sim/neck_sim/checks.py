@@ -70,6 +70,20 @@ def activation_vector(names, activations, known_names, forces=None):
     return result
 
 
+def complete_activation_vector(names, activations, known_names, forces=None):
+    """
+    Return the activations in model order if the simulator would apply them, else raise.
+
+    The one acceptance rule for activation messages, shared by the simulator (which applies
+    them) and the validator (which must compare only what the simulator applied):
+    activation_vector's checks and every one of the model's segments named.
+    """
+    values = activation_vector(names, activations, known_names, forces)
+    if len(names) != len(known_names):
+        raise InputError(f'{len(names)} activations, the model has {len(known_names)}')
+    return values
+
+
 def wrench_vector(force, torque, what='wrench'):
     """Return a 6-vector [fx, fy, fz, mx, my, mz] (N, N m) from two 3-sequences, or raise."""
     values = np.concatenate([np.asarray(force, dtype=float).ravel(),

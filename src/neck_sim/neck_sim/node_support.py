@@ -9,6 +9,7 @@ import signal
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Wrench
+from neck_msgs.msg import MuscleActivations
 import numpy as np
 import rclpy
 from rclpy.duration import Duration
@@ -17,6 +18,11 @@ from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor,
 from rclpy.signals import SignalHandlerOptions
 
 ACK_TIMEOUT_S = 10.0
+# Statuses of allocator answers: applied, ignored (no activations to apply); anything else is
+# refused. Shared by the simulator and the validator, which compares only what was applied.
+USABLE = (MuscleActivations.STATUS_OK, MuscleActivations.STATUS_INFEASIBLE)
+UNUSABLE = (MuscleActivations.STATUS_INVALID_INPUT, MuscleActivations.STATUS_SOLVER_ERROR,
+            MuscleActivations.STATUS_SKIPPED)
 STOP_WAIT_S = 0.5  # [s] a stop waits at most this long for callbacks still running
 
 

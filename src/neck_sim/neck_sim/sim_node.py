@@ -16,8 +16,9 @@ import time
 from geometry_msgs.msg import WrenchStamped
 from neck_msgs.msg import MuscleActivations
 from neck_msgs.srv import StepSimulation
-from neck_sim.checks import activation_vector, InputError
-from neck_sim.node_support import spin_until_shutdown, to_time, vector_to_wrench
+from neck_sim.checks import complete_activation_vector, InputError
+from neck_sim.node_support import (spin_until_shutdown, to_time, UNUSABLE, USABLE,
+                                   vector_to_wrench)
 from neck_sim.simulation import ModelOptions, NeckModel, NeckSimulation, SimulationError
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
@@ -32,9 +33,6 @@ LOSSLESS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
                       reliability=ReliabilityPolicy.RELIABLE)
 MODES = ('isometric', 'free')
 # Activations of these statuses carry no usable pattern: keep the previous activations.
-UNUSABLE = (MuscleActivations.STATUS_INVALID_INPUT, MuscleActivations.STATUS_SOLVER_ERROR,
-            MuscleActivations.STATUS_SKIPPED)
-USABLE = (MuscleActivations.STATUS_OK, MuscleActivations.STATUS_INFEASIBLE)
 
 
 class SimNode(Node):
@@ -141,11 +139,8 @@ class SimNode(Node):
             self._event(f'activations refused: undefined status {msg.status}', error=True)
             return
         try:
-            values = activation_vector(msg.name, msg.activation, self.names, msg.force)
-            if len(msg.name) != len(self.names):
-                raise InputError(f'{len(msg.name)} activations, the model has '
-                                 f'{len(self.names)}')
-            self.sim.set_activation(values)
+            self.sim.set_activation(complete_activation_vector(msg.name, msg.activation,
+                                                               self.names, msg.force))
         except InputError as error:
             self.refused += 1
             self._event(f'activations refused: {error}', error=True)
