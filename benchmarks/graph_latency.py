@@ -38,34 +38,21 @@ class Client:
     """Publishes loads with a system-time stamp, records each answer's receipt time."""
 
     def __init__(self, domain_id):
-        """Create the node in its own context; spin it in a background thread."""
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
+        """Use the test harness' probe node (own context, LOCALHOST discovery, spin thread)."""
         from geometry_msgs.msg import WrenchStamped
+        from neck_bringup.testing import TopicProbe
         from neck_msgs.msg import MuscleActivations
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-        self.rclpy = rclpy
+        self.probe = TopicProbe(domain_id)
         self.wrench_type = WrenchStamped
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node('latency_client', context=self.context)
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
                          reliability=ReliabilityPolicy.RELIABLE)
-        self.publisher = self.node.create_publisher(WrenchStamped, '/neck/desired_head_load',
-                                                    qos)
+        self.publisher = self.probe.node.create_publisher(WrenchStamped,
+                                                          '/neck/desired_head_load', qos)
         self.answers = {}  # stamp (ns) -> (receipt ns, solve time s, status)
         self.cond = threading.Condition()
-        self.node.create_subscription(MuscleActivations, '/neck/muscle_activations',
-                                      self._on_answer, qos)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.running = True
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self):
-        while self.running and self.context.ok():
-            self.executor.spin_once(timeout_sec=0.01)
+        self.probe.node.create_subscription(MuscleActivations, '/neck/muscle_activations',
+                                            self._on_answer, qos)
 
     def _on_answer(self, msg):
         received = time.time_ns()
@@ -96,11 +83,8 @@ class Client:
                 self.cond.wait(min(remaining, 0.1))
 
     def close(self):
-        """Stop spinning and shut the context down."""
-        self.running = False
-        self.thread.join(timeout=5)
-        self.node.destroy_node()
-        self.rclpy.try_shutdown(context=self.context)
+        """Stop the probe."""
+        self.probe.close()
 
 
 def sequences(static_model_name, count, seed=1):
@@ -163,11 +147,7 @@ def main():
         for process in processes:
             process.wait_for_line(r'listening|nv = ', timeout=60.0)
         client = Client(domain)
-        deadline = time.monotonic() + 30.0
-        while client.publisher.get_subscription_count() < 1:
-            if time.monotonic() > deadline:
-                raise TimeoutError('the allocator did not subscribe')
-            time.sleep(0.02)
+        client.probe.wait_for_subscribers(client.publisher)
         client.wait([client.publish([1.0, 0, 0, 0, 0, 0])], 10.0)  # first answer: warm-up
         print(f'{"sequence":10s} {"loads":>6s} {"answered":>8s} {"skipped":>7s} {"rtt med":>8s} '
               f'{"rtt p99":>8s} {"rtt max":>8s} {"solve med":>9s} {"solve p99":>9s}  (ms)',
