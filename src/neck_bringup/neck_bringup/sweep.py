@@ -176,8 +176,9 @@ def run(sweep, out, num_cpus=None, address=None, retry_failed=False, progress_st
     columns = result_columns(sweep)
     out = pathlib.Path(out)
     done = read_done(out, columns, retry_failed)
-    todo = [v for v in sweep_spec.variants(sweep) if sweep_spec.variant_id(v) not in done]
-    skipped = len(sweep_spec.variants(sweep)) - len(todo)
+    every = sweep_spec.variants(sweep)
+    todo = [v for v in every if sweep_spec.variant_id(v) not in done]
+    skipped = len(every) - len(todo)
     if skipped:
         print(f'sweep {sweep.name}: {skipped} variants already in {out}, skipped', flush=True)
     if not todo:

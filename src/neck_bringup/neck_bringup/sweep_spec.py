@@ -107,7 +107,7 @@ def _number(path, field, value):
     return float(value)
 
 
-def _check_value(path, field, name, value, muscle_groups=None):
+def _check_value(path, field, name, value):
     """Check one value of parameter `name`; return it (float or str)."""
     kind = parameter_kind(name)
     if kind in CATEGORICAL:
@@ -150,16 +150,16 @@ def _check_parameter(path, name, spec, method, muscle_groups):
         _fail(path, f'{field}.{extra[0]}', f'unknown key; allowed: {", ".join(sorted(allowed))}')
     checked = {}
     checked['nominal'] = _check_value(path, f'{field}.nominal', name,
-                                      spec.get('nominal', nominal_value(name)), muscle_groups)
+                                      spec.get('nominal', nominal_value(name)))
     if 'values' in spec:
         values = spec['values']
         if not isinstance(values, list) or not values:
             _fail(path, f'{field}.values', 'expected a non-empty list')
-        checked['values'] = [_check_value(path, f'{field}.values[{i}]', name, v, muscle_groups)
+        checked['values'] = [_check_value(path, f'{field}.values[{i}]', name, v)
                              for i, v in enumerate(values)]
     for key in ('low', 'high'):
         if key in spec:
-            checked[key] = _check_value(path, f'{field}.{key}', name, spec[key], muscle_groups)
+            checked[key] = _check_value(path, f'{field}.{key}', name, spec[key])
     if 'low' in checked and 'high' in checked and not checked['low'] < checked['high']:
         _fail(path, field, f'low {checked["low"]} must be below high {checked["high"]}')
     if 'distribution' in spec:
@@ -174,7 +174,7 @@ def _check_parameter(path, name, spec, method, muscle_groups):
                 checked[key] = _number(path, f'{field}.{key}', spec[key])
             if checked['sd'] <= 0:
                 _fail(path, f'{field}.sd', 'must be > 0')
-            _check_value(path, f'{field}.mean', name, checked['mean'], muscle_groups)
+            _check_value(path, f'{field}.mean', name, checked['mean'])
     if method == 'one_at_a_time' and 'values' not in checked and not (
             'low' in checked and 'high' in checked):
         _fail(path, field, 'one_at_a_time needs low and high, or values')

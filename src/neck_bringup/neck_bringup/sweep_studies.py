@@ -142,11 +142,9 @@ def write(results_dir, out):
                   + ' | flexion reduction | Ackland within 1 SD |',
                   '|' + '---|' * (4 + 2 * len(DIRECTIONS))]
         for entry in table:
-            slopes = []
-            for d in DIRECTIONS:
-                slope = entry.get(f'slope.{d}')
-                scale, unit = _unit(entry['parameter'])
-                slopes.append('' if slope is None else f'{slope / scale:.3g}')
+            scale = _unit(entry['parameter'])[0]
+            slopes = ['' if entry.get(f'slope.{d}') is None
+                      else f'{entry[f"slope.{d}"] / scale:.3g}' for d in DIRECTIONS]
             value = _fmt_value(entry['parameter'], entry['value'])
             lines.append(f'| {entry["parameter"]} | {value}'
                          ' | ' + ' | '.join(f'{100 * entry[d]:+.1f} %' for d in DIRECTIONS)
@@ -233,8 +231,9 @@ def write(results_dir, out):
                   'force directions). ![population](population.png)', '']
     path = results_dir / 'dynamic_check.csv'
     if path.is_file():
-        rows = read_results(path)
         parameters = parameter_columns(path)
+        # Tasks finish in any order: sort the rows so that the report does not depend on it.
+        rows = sorted(read_results(path), key=lambda r: [str(r[p]) for p in parameters])
         lines += ['## Static-vs-dynamic agreement per variant', '',
                   '50 % MVC steps of config/sweeps/dynamic_check.yaml, in-process '
                   '(neck_bringup.static_dynamic).', '',

@@ -20,7 +20,6 @@ Outputs (columns of the results file):
 and t_static_s, t_mvc_s, t_moment_arms_s, t_dynamic_s, t_total_s [s] per stage.
 """
 
-import csv
 import dataclasses
 import functools
 import time
@@ -137,36 +136,22 @@ def mvc_figures(model):
     return figures
 
 
-@functools.lru_cache(maxsize=1)
-def _ackland_rows():
-    from neck_sim.model_builder import DATA_DIR
-    with open(DATA_DIR / 'validation' / 'moment_arms_ackland2011.csv', newline='') as f:
-        return [row for row in csv.DictReader(f) if row['sd_mm']]
-
-
 def moment_arm_figures(model):
     """Return the count of Ackland 2011 rows the variant meets within 1 and 2 SD."""
-    from neck_muscle_allocator.report import ACKLAND_SEGMENT
+    from neck_muscle_allocator.report import ackland_comparison
+    from neck_sim.model_builder import DATA_DIR
     index = {name: i for i, name in enumerate(model.muscle_names)}
     joints = {name.replace('skull', 'C0'): j for j, name in enumerate(model.joint_names)}
-    rows = within1 = within2 = 0
-    for row in _ackland_rows():
-        names = ACKLAND_SEGMENT.get((row['muscle'], row['segment']),
-                                    [f'{row["muscle"]}_{row["segment"].lower()}'])
-        names = [f'{n}_l' for n in names]
-        joint = row['joint'].replace('-', '_')  # Ackland's 'C4-C3' is the static 'C4_C3'
-        if not all(n in index for n in names) or joint not in joints:
-            continue
-        axis = 1 if row['plane'] == 'flexion_extension' else 0
-        segments = [index[n] for n in names]
-        weights = model.pcsa[segments]
-        arm = 1e3 * model.moment_arms[segments, 3 * joints[joint] + axis] @ weights / weights.sum()
-        mean, sd = float(row['mean_mm']), float(row['sd_mm'])
-        rows += 1
-        within1 += abs(arm - mean) <= sd
-        within2 += abs(arm - mean) <= 2 * sd
-    return {'ackland_rows': rows, 'ackland_within_1sd': int(within1),
-            'ackland_within_2sd': int(within2)}
+
+    def static_arm(indices, joint, axis):
+        joint = joint.replace('-', '_')  # Ackland's 'C4-C3' is the static 'C4_C3'
+        if joint not in joints:
+            return None
+        return model.moment_arms[indices, 3 * joints[joint] + ('rx', 'ry').index(axis)]
+    rows = ackland_comparison(DATA_DIR / 'validation', index, model.pcsa, static_arm)
+    return {'ackland_rows': len(rows),
+            'ackland_within_1sd': int(sum(r['within_1sd'] for r in rows)),
+            'ackland_within_2sd': int(sum(r['within_2sd'] for r in rows))}
 
 
 def dynamic_figures(model, parameters, options):

@@ -456,7 +456,6 @@ class MuscleAllocator:
                 # at MVC_FRACTION of the largest feasible load, where the fast path works.
         else:
             activation, solved = self.solve_qp(load)
-            at_limit = None
         status, scale, message = STATUS_OK, 1.0, ''
         if not solved:
             scale = limit if limit is not None else self.max_scale(load, upper_bound=1.0)
@@ -528,13 +527,7 @@ class MuscleAllocator:
         # scale converted back.
         magnitude = safe_norm(load)
         if magnitude == 0.0:  # no direction to scale along: feasible or not
-            lower, upper = self._band(load)
-            result = linprog(np.zeros(len(self.upper)),
-                             A_ub=np.vstack([self.matrix, -self.matrix]),
-                             b_ub=np.concatenate([upper, -lower]),
-                             bounds=list(zip(np.zeros(len(self.upper)), self.upper)),
-                             method='highs',
-                             options={'time_limit': LP_TIME_LIMIT})
+            result = self._feasibility_lp(load)
             if result.status != 0:
                 return None
             return (float('inf') if upper_bound is None else upper_bound,
@@ -562,14 +555,18 @@ class MuscleAllocator:
         # bounds against HiGHS's last-digit excursions.
         return float(result.x[-1]) / magnitude, np.clip(result.x[:-1], 0.0, self.upper)
 
+    def _feasibility_lp(self, load):
+        """Return HiGHS's result for 'some activations balance `load` within the band'."""
+        lower, upper = self._band(load)
+        return linprog(np.zeros(self.matrix.shape[1]),
+                       A_ub=np.vstack([self.matrix, -self.matrix]),
+                       b_ub=np.concatenate([upper, -lower]),
+                       bounds=list(zip(np.zeros(len(self.upper)), self.upper)), method='highs',
+                       options={'time_limit': LP_TIME_LIMIT})
+
     def feasible(self, load):
         """Return True if `load` can be balanced (a feasibility LP, as the stepping method)."""
-        lower, upper = self._band(load)
-        result = linprog(np.zeros(self.matrix.shape[1]),
-                         A_ub=np.vstack([self.matrix, -self.matrix]),
-                         b_ub=np.concatenate([upper, -lower]),
-                         bounds=list(zip(np.zeros(len(self.upper)), self.upper)), method='highs')
-        return result.status == 0
+        return self._feasibility_lp(load).status == 0
 
     def mvc(self, direction, method='exact', step=None):
         """

@@ -70,6 +70,39 @@ def side_activation(model, activation, group, side):
     return float(activation[mask] @ model.pcsa[mask] / model.pcsa[mask].sum())
 
 
+def ackland_comparison(validation_dir, segment_index, pcsa, arm):
+    """
+    Return the Ackland 2011 rows with a model moment arm: dicts as moment_arm_rows gives.
+
+    segment_index: {segment name: index}; pcsa: (n,) [m^2] for the PCSA-weighted mean over
+    the segments Ackland lumps; arm(indices, joint, axis): the model's moment arms [m] of
+    those segments about Ackland's joint ('C4-C3', ...) and axis ('rx' lateral bending, 'ry'
+    flexion-extension), or None where the model has no such joint. Rows of segments the
+    model lacks, or without an SD, are left out.
+    """
+    rows = []
+    with open(validation_dir / 'moment_arms_ackland2011.csv', newline='') as handle:
+        for row in csv.DictReader(handle):
+            key = (row['muscle'], row['segment'])
+            names = ACKLAND_SEGMENT.get(key, [f'{row["muscle"]}_{row["segment"].lower()}'])
+            names = [f'{n}_l' for n in names]
+            if not all(n in segment_index for n in names) or not row['sd_mm']:
+                continue  # a segment this model lacks, or a row without SD
+            indices = [segment_index[n] for n in names]
+            axis = 'ry' if row['plane'] == 'flexion_extension' else 'rx'
+            arms = arm(indices, row['joint'], axis)
+            if arms is None:
+                continue  # a joint this model lacks
+            model_mm = 1e3 * np.asarray(arms) @ pcsa[indices] / pcsa[indices].sum()
+            mean, sd = float(row['mean_mm']), float(row['sd_mm'])
+            rows.append({'muscle': row['muscle'], 'segment': row['segment'],
+                         'plane': row['plane'], 'joint': row['joint'], 'model_mm': model_mm,
+                         'ackland_mm': mean, 'sd_mm': sd,
+                         'within_1sd': abs(model_mm - mean) <= sd,
+                         'within_2sd': abs(model_mm - mean) <= 2 * sd})
+    return rows
+
+
 def moment_arm_rows(validation_dir):
     """Return Ackland 2011 rows with the dynamic model's moment arm (hinge, neutral) [mm]."""
     import mujoco
@@ -79,27 +112,12 @@ def moment_arm_rows(validation_dir):
     mujoco.mj_forward(neck.model, data)
     jacobian = neck.tendon_jacobian(data.ten_J)
     index = {n: i for i, n in enumerate(neck.muscle_names)}
-    rows = []
-    with open(validation_dir / 'moment_arms_ackland2011.csv', newline='') as handle:
-        for row in csv.DictReader(handle):
-            key = (row['muscle'], row['segment'])
-            names = ACKLAND_SEGMENT.get(key, [f'{row["muscle"]}_{row["segment"].lower()}'])
-            names = [f'{n}_l' for n in names]
-            if (not all(n in index for n in names) or row['joint'] not in JOINT_OF
-                    or not row['sd_mm']):
-                continue  # a segment this model lacks, or a row without SD
-            axis = 'ry' if row['plane'] == 'flexion_extension' else 'rx'
-            dof = neck.dof_names.index(f'{JOINT_OF[row["joint"]]}_{axis}')
-            pcsa = np.array([neck.muscles.pcsa[index[n]] for n in names])
-            arm = -np.array([jacobian[index[n], dof] for n in names]) @ pcsa / pcsa.sum()
-            mean, sd = float(row['mean_mm']), float(row['sd_mm'])
-            model_mm = 1e3 * arm
-            rows.append({'muscle': row['muscle'], 'segment': row['segment'],
-                         'plane': row['plane'], 'joint': row['joint'], 'model_mm': model_mm,
-                         'ackland_mm': mean, 'sd_mm': sd,
-                         'within_1sd': abs(model_mm - mean) <= sd,
-                         'within_2sd': abs(model_mm - mean) <= 2 * sd})
-    return rows
+
+    def hinge_arm(indices, joint, axis):
+        if joint not in JOINT_OF:
+            return None
+        return -jacobian[indices, neck.dof_names.index(f'{JOINT_OF[joint]}_{axis}')]
+    return ackland_comparison(validation_dir, index, neck.muscles.pcsa, hinge_arm)
 
 
 def main(argv=None):
