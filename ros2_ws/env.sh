@@ -24,6 +24,10 @@ export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-42}"
 export NECK_REPO="$(cd "${_neck_ws}/.." && pwd)"
+# ...and binds to it: Fast DDS transports restricted to 127.0.0.1 and shared memory (the
+# discovery range alone leaves sockets on every interface; see config/dds/fastdds_loopback.xml).
+export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-${NECK_REPO}/config/dds/fastdds_loopback.xml}"
+export FASTDDS_DEFAULT_PROFILES_FILE="${FASTDDS_DEFAULT_PROFILES_FILE:-${FASTRTPS_DEFAULT_PROFILES_FILE}}"
 if [[ "${1:-}" != "--no-install" && -f "${_neck_ws}/install/local_setup.bash" ]]; then
   # colcon's setup scripts read unset variables: relax `set -u` while sourcing them.
   case $- in *u*) _neck_nounset=1; set +u ;; *) _neck_nounset=0 ;; esac

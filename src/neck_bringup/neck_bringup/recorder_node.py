@@ -20,6 +20,8 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 DRAIN_IDLE_S = 0.3
+# A drain ends at the latest this long after the stop, even if publishers are still sending.
+DRAIN_MAX_S = 2.0
 
 
 def message_class(type_name):
@@ -125,9 +127,10 @@ def run_recording_node(node_class, args=None):
         while not stop:
             executor.spin_once(timeout_sec=0.1)
         # Drain: deliver everything that reached this process before the stop.
-        idle_since = time.monotonic()
+        idle_since = drain_start = time.monotonic()
         before = sum(node.bag.counts.values())
-        while time.monotonic() - idle_since < DRAIN_IDLE_S:
+        while (time.monotonic() - idle_since < DRAIN_IDLE_S
+               and time.monotonic() - drain_start < DRAIN_MAX_S):
             executor.spin_once(timeout_sec=0.02)
             now = sum(node.bag.counts.values())
             if now != before:

@@ -40,6 +40,7 @@ import sys
 import threading
 import time
 
+from neck_bringup.dds import confine_to_loopback
 import yaml
 
 GRACE_PERIOD_S = 10.0
@@ -161,8 +162,7 @@ def command_line(spec, executable):
 
 def child_environment():
     """Return the environment for children: DDS confined to this machine."""
-    env = dict(os.environ)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env = confine_to_loopback(dict(os.environ))
     env.setdefault('ROS_DOMAIN_ID', '42')
     env['PYTHONUNBUFFERED'] = '1'
     return env

@@ -15,6 +15,8 @@ import sys
 import threading
 import time
 
+from neck_bringup.dds import confine_to_loopback
+
 _domain_counter = itertools.count()
 
 
@@ -25,9 +27,8 @@ def unique_domain_id():
 
 def ros_environment(domain_id, extra=None):
     """Return os.environ plus the DDS-confinement settings for `domain_id`."""
-    env = dict(os.environ)
+    env = confine_to_loopback(dict(os.environ))
     env['ROS_DOMAIN_ID'] = str(domain_id)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env['PYTHONUNBUFFERED'] = '1'
     env.update(extra or {})
     return env
@@ -119,7 +120,8 @@ class TopicProbe:
         """Create the context, node and a background executor."""
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
-        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        # Before the first participant of this process: Fast DDS reads its profile once.
+        confine_to_loopback(os.environ)
         self._rclpy = rclpy
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id)
