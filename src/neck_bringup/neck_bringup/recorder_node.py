@@ -2,18 +2,28 @@
 Record topics into a rosbag2 bag (the neck environment's `ros2 bag record`).
 
 Messages are taken from the wire as serialized CDR bytes (raw subscriptions) and written
-unchanged. SIGINT and SIGTERM do not kill the node at once: it stops taking new work, drains
-every message already delivered to it, closes the bag (so it stays readable) and prints the
-per-topic counts as one line `recorder: recorded {...}` for tests and reports.
+unchanged, with the publishers' offered QoS in the bag's metadata (taken when a topic's first
+message arrives, so its publishers are known). Stamps are the receive time: wall clock by
+default, or with `stamp_clock:=node` the node's clock, i.e. simulated time when
+`use_sim_time:=true` (as `ros2 bag record --use-sim-time`).
+
+Crash safety: the bag is made durable every `flush_period` (and metadata.yaml kept current),
+so a SIGKILL loses at most that much; `python -m neck_bringup.bag_tools repair BAG` makes
+such a bag readable. A storage error (disk full) is reported at once as a line
+`recorder: error: ...`; what was durable is kept, later messages are counted as lost and the
+node exits 1 at the end. SIGINT and SIGTERM do not kill the node at once: it stops taking new
+work, drains every message already delivered to it (at most DRAIN_MAX_S), closes the bag and
+prints the per-topic counts as one line `recorder: recorded {...}` for tests and reports.
 """
 
+import collections
 import importlib
 import json
 import time
 
-from neck_bringup.bag_tools import BagWriter
+from neck_bringup.bag_tools import BagError, BagWriter, FLUSH_PERIOD_S, offered_qos
 from neck_sim.node_support import init_with_stop_flag
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -51,11 +61,28 @@ class Recorder(Node):
         self.declare_parameter('discovery_period', 0.5, ParameterDescriptor(
             description='[s] how often to look for new topics when recording all',
             read_only=True))
+        self.declare_parameter('flush_period', FLUSH_PERIOD_S, ParameterDescriptor(
+            description='[s] longest time between two flushes to disk (what a crash loses)',
+            read_only=True, floating_point_range=[FloatingPointRange(
+                from_value=0.01, to_value=1.0)]))
+        self.declare_parameter('stamp_clock', 'wall', ParameterDescriptor(
+            description='receive stamps from "wall" (system clock) or "node" (the node clock: '
+            'simulated time with use_sim_time)', read_only=True))
+        stamp_clock = self.get_parameter('stamp_clock').value
+        if stamp_clock not in ('wall', 'node'):
+            raise ValueError(f'stamp_clock must be "wall" or "node", not {stamp_clock!r}')
+        self._now_ns = (time.time_ns if stamp_clock == 'wall'
+                        else lambda: self.get_clock().now().nanoseconds)
         output = self.get_parameter('output').value
         storage = self.get_parameter('storage').value
-        self.bag = BagWriter(output, storage=storage)
+        flush_period = self.get_parameter('flush_period').value
+        self.bag = BagWriter(output, storage=storage, flush_period=flush_period)
         self.get_logger().info(f'recording into {output} ({storage})')
+        self.lost = collections.Counter()
+        self._error_reported = False
+        self._types = {}
         self._recorded_topics = {}
+        self.create_timer(flush_period, self._flush)
         topics = [t for t in self.get_parameter('topics').value if t]
         for entry in topics:
             name, _, type_name = entry.partition(':')
@@ -68,7 +95,9 @@ class Recorder(Node):
 
     def _subscribe(self, topic, type_name, best_effort=False):
         cls, full_name = message_class(type_name)
-        self.bag.add_topic(topic, full_name)
+        if full_name not in self.bag.typestore.fielddefs:
+            raise ValueError(f'message type {full_name} unknown to the bag writer')
+        self._types[topic] = full_name
         # Reliable + keep-all: a full reader queue throttles the writer instead of dropping
         # samples, so a recording loses nothing that a reliable publisher sent.
         if best_effort:
@@ -94,15 +123,49 @@ class Recorder(Node):
                 self.get_logger().warning(f'cannot record {topic}: {error}')
 
     def _on_message(self, topic, data):
-        self.bag.write_serialized(topic, data, time.time_ns())
+        stamp = self._now_ns()
+        try:
+            if not self.bag.has_topic(topic):
+                self.bag.add_topic(topic, self._types[topic], self._offered_qos(topic))
+            self.bag.write_serialized(topic, data, stamp)
+        except BagError as error:
+            self._report_error(error)
+            self.lost[topic] += 1
+
+    def _offered_qos(self, topic):
+        """Return the QoS the publishers of `topic` offer (rosbags Qos, one per publisher)."""
+        return [offered_qos(q.history, q.depth, q.reliability, q.durability,
+                            q.deadline.nanoseconds, q.lifespan.nanoseconds, q.liveliness,
+                            q.liveliness_lease_duration.nanoseconds,
+                            q.avoid_ros_namespace_conventions)
+                for q in (info.qos_profile for info in self.get_publishers_info_by_topic(topic))]
+
+    def _flush(self):
+        try:
+            self.bag.flush()
+        except BagError as error:
+            self._report_error(error)
+
+    def _report_error(self, error):
+        """Say once, at once, that the bag stopped taking messages."""
+        if not self._error_reported:
+            self._error_reported = True
+            self.get_logger().error(f'{error}; further messages are counted as lost')
+            print(f'recorder: error: {error}', flush=True)
 
     def matched_publishers(self):
         """Return {topic: number of publishers matched with the recording subscription}."""
         return {topic: sub.get_publisher_count() for topic, sub in self._recorded_topics.items()}
 
     def close(self):
-        """Close the bag and return the per-topic counts."""
+        """Close the bag and return the per-topic counts (raises BagError if it failed)."""
+        if self.bag.error is None:
+            for topic, type_name in self._types.items():  # topics that stayed silent
+                if not self.bag.has_topic(topic):
+                    self.bag.add_topic(topic, type_name, self._offered_qos(topic))
         self.bag.close()
+        if self.bag.error is not None:
+            raise self.bag.error
         return dict(self.bag.counts)
 
 
@@ -135,14 +198,27 @@ def run_recording_node(node_class, args=None):
             now = sum(node.bag.counts.values())
             if now != before:
                 before, idle_since = now, time.monotonic()
-        counts = node.close()
+        try:
+            counts, failure = node.close(), None
+        except BagError as error:
+            counts, failure = dict(node.bag.durable_counts), error
         print('recorder: recorded ' + json.dumps(counts, sort_keys=True), flush=True)
+        if node.lost:
+            print('recorder: lost ' + json.dumps(dict(node.lost), sort_keys=True), flush=True)
         if hasattr(node, 'report'):
             node.report()
+        if failure is not None:
+            print(f'recorder: error: {failure}', flush=True)
+            raise SystemExit(1)
+    except SystemExit:
+        raise
     except Exception as error:  # report and exit non-zero; the bag is closed if it was open
         print(f'recorder: error: {error}', flush=True)
         if node is not None:
-            node.close()
+            try:
+                node.close()
+            except BagError:
+                pass  # already reported; the durable part and its metadata stay
         raise SystemExit(1)
     finally:
         if node is not None:
