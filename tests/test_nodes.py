@@ -62,6 +62,11 @@ def test_paused_simulator_steps_deterministically(simulator, probe):
     assert states[0] == states[1]
     bad = call(probe, StepSimulation, '/neck_simulator/step', StepSimulation.Request(steps=0))
     assert not bad.success
+    # 2^31 - 1 steps would block the node for weeks: refused, and the node still answers.
+    huge = call(probe, StepSimulation, '/neck_simulator/step',
+                StepSimulation.Request(steps=2**31 - 1))
+    assert not huge.success and 'steps must be in' in huge.message
+    assert call(probe, Trigger, '/neck_simulator/reset', Trigger.Request()).success
 
 
 @pytest.fixture

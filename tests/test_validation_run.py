@@ -11,6 +11,7 @@ the recorder, experiment runner). The test then checks, from the bag alone:
     xfail so that it turns into a failure the day it passes (and the marker must go).
 """
 
+import json
 import pathlib
 import subprocess
 import sys
@@ -127,3 +128,31 @@ def test_in_process_verification_reproduces_the_graph(run):
             assert abs(graph - result['figures']['relative_deviation']) < 0.005, result['label']
             compared += 1
     assert compared == len(DIRECTIONS)
+
+
+@pytest.mark.parametrize('arguments, message', [
+    (['--protocol', 'BAD_PROTOCOL'], "unknown direction 'flexon'"),
+    (['--static-model', 'REORDERED'], 'changed after it was written'),
+    (['--static-model', '/nonexistent/model.npz'], 'not found'),
+])
+def test_bad_inputs_are_refused_before_the_graph_starts(tmp_path, arguments, message):
+    """A bad protocol or static model: exit 2 at once, the reason named, no bag left."""
+    from neck_muscle_allocator.static_model import STATIC_MODEL_FILE
+    protocol = tmp_path / 'bad.yaml'
+    protocol.write_text('steps: [{label: a, direction: flexon}]\n')
+    with np.load(STATIC_MODEL_FILE) as data:
+        arrays = {k: data[k] for k in data.files}
+    header = json.loads(str(arrays['header']))
+    header['muscle_names'] = header['muscle_names'][::-1]
+    arrays['header'] = np.array(json.dumps(header))
+    reordered = tmp_path / 'reordered.npz'
+    np.savez(reordered, **arrays)
+    arguments = [{'BAD_PROTOCOL': str(protocol), 'REORDERED': str(reordered)}.get(a, a)
+                 for a in arguments]
+    bag = tmp_path / 'bag'
+    result = subprocess.run([sys.executable, '-m', 'neck_bringup.main_job', '--bag', str(bag),
+                             *arguments], capture_output=True, text=True, timeout=120,
+                            env=ros_environment(unique_domain_id()))
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert message in result.stderr
+    assert not bag.exists()

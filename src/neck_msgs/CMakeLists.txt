@@ -10,6 +10,7 @@ find_package(geometry_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/MuscleActivations.msg"
   "msg/SteadyStateComparison.msg"
+  "msg/RecorderStatus.msg"
   "srv/ComputeMvc.srv"
   "srv/StepSimulation.srv"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs

@@ -19,13 +19,13 @@ import sys
 import time
 
 from geometry_msgs.msg import WrenchStamped
-from neck_bringup.experiment import load_protocol, ProtocolError
-from neck_msgs.msg import MuscleActivations
+from neck_bringup.experiment import clock_jump, load_protocol, ProtocolError
+from neck_msgs.msg import MuscleActivations, RecorderStatus
 from neck_msgs.srv import ComputeMvc
 from neck_muscle_allocator.allocator import MVC_DIRECTIONS
-from rcl_interfaces.msg import ParameterDescriptor
+from neck_sim.node_support import wait_for_acknowledgements
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 import rclpy
-from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -62,7 +62,8 @@ class ExperimentRunner(Node):
             description='pause the simulator from each load until the allocator answered it '
                         '(deterministic runs); off: loads go out in simulated time only'))
         self.declare_parameter('answer_timeout', 3.0, ParameterDescriptor(
-            description='[s] wall-clock wait for an answer in lockstep before going on'))
+            description='[s] wall-clock wait for an answer in lockstep before going on',
+            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=600.0)]))
         self.protocol = load_protocol(self.get_parameter('protocol_file').value)
         simulator = self.get_parameter('simulator').value
         self.resume = self.create_client(Trigger, f'{simulator}/resume')
@@ -79,13 +80,15 @@ class ExperimentRunner(Node):
         self.create_subscription(MuscleActivations, '/neck/muscle_activations',
                                  self._on_answer, LOSSLESS)
         self.now = None
+        self.refused_clocks = 0
         self.last_clock = None
         self.settle_due = False
         self.step_due = False
         self.answers = 0
         self.answered_stamps = set()
         self.recorder_status = None
-        self.create_subscription(String, '/neck/recorder_status', self._on_status, 10)
+        self.recorder_error = ''
+        self.create_subscription(RecorderStatus, '/neck/recorder_status', self._on_status, 10)
         self.index = -1
         self.step_end = None
         self.burst_left = 0
@@ -93,7 +96,13 @@ class ExperimentRunner(Node):
         self.mvc_values = {}
 
     def _on_status(self, msg):
-        self.recorder_status = json.loads(msg.data)
+        if len(msg.topics) != len(msg.matched_publishers):
+            self.get_logger().warning('recorder status with unequal lengths ignored')
+            return
+        self.recorder_status = dict(zip(msg.topics, msg.matched_publishers))
+        if msg.error and not self.recorder_error:
+            self.recorder_error = msg.error
+            self.get_logger().error(f'the recorder reports: {msg.error}')
 
     def _recording_matched(self):
         """Return True once the recorder has matched every publisher of the run."""
@@ -162,7 +171,14 @@ class ExperimentRunner(Node):
     def _on_clock(self, msg):
         if self.done or self.protocol is None:
             return
-        self.now = msg.clock.sec + 1e-9 * msg.clock.nanosec
+        now = msg.clock.sec + 1e-9 * msg.clock.nanosec
+        reason = clock_jump(self.now, now)
+        if reason:
+            self.refused_clocks += 1
+            if self.refused_clocks == 1 or self.refused_clocks % 100 == 0:
+                self.get_logger().error(f'{reason}: ignored ({self.refused_clocks} so far)')
+            return
+        self.now = now
         self.last_clock = msg.clock
         if self.step_end is None:
             self.step_end = self.now + self.protocol.settle
@@ -267,8 +283,9 @@ def main(args=None):
             executor.spin_once(timeout_sec=0.05)
             node.advance(executor)
         node.finish(executor)
-        for publisher in node.publishers:  # delivered to the recorder before exiting
-            publisher.wait_for_all_acked(Duration(seconds=10.0))
+        # Delivered to the recorder before exiting (bounded: a dead recorder costs 5 s).
+        if wait_for_acknowledgements(node, timeout_s=5.0):
+            node.get_logger().warning('the recorder did not acknowledge every message')
         print('experiment: protocol complete', flush=True)
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 130

@@ -21,7 +21,9 @@ import re
 import sys
 
 from neck_bringup import bag_tools
+from neck_bringup.experiment import load_protocol, ProtocolError
 from neck_bringup.runner import GraphRunner, load_graph, RunnerError
+from neck_muscle_allocator.static_model import StaticModelError
 from neck_sim.node_support import wrench_to_vector
 
 REPO = pathlib.Path(os.environ.get('NECK_REPO', pathlib.Path.cwd()))
@@ -191,6 +193,41 @@ def write_report(out, rows, complete, protocol, times=None, static_model='paper'
     return text
 
 
+def write_failure_report(out, reason, lines, bag, protocol, static_model):
+    """Write report.md for a run that did not finish: why, the errors seen, what was kept."""
+    out.mkdir(parents=True, exist_ok=True)
+    pattern = re.compile(r'error|Traceback|died|killed', re.IGNORECASE)
+    errors = [line for line in lines if pattern.search(line)][-20:]
+    text = [f'# Validation run FAILED: {protocol}, static model {static_model}', '',
+            f'Reason: {reason}.', '', f'Date: {datetime.datetime.now().isoformat()}', '']
+    if bag.exists():
+        try:
+            counts = bag_tools.repair(bag)
+            text += [f'The bag {bag} was kept (repaired): {sum(counts.values())} messages.', '']
+        except bag_tools.BagError as error:
+            text += [f'The bag could not be read: {error}', '']
+    else:
+        text += ['No bag was written.', '']
+    text += ['Errors in the log (last 20):', '', '```', *errors, '```', '']
+    (out / 'report.md').write_text('\n'.join(text))
+
+
+def check_inputs(protocol, static_model):
+    """
+    Check the protocol and the static model completely before any node starts.
+
+    Returns the static model's path. Raises ProtocolError (naming the step and field) or
+    StaticModelError (corrupt, changed, or built from another dynamic model), so that a bad
+    input costs no graph start, no restart loop and leaves no bag.
+    """
+    from neck_muscle_allocator.static_model import STATIC_MODEL_FILES, StaticModel
+    from neck_sim.simulation import NeckModel
+    load_protocol(protocol)
+    static_file = pathlib.Path(STATIC_MODEL_FILES.get(static_model, static_model))
+    StaticModel.load(static_file).check_against(NeckModel(), path=str(static_file))
+    return static_file
+
+
 def main(argv=None):
     """Run the validation graph with a protocol, then check and report the bag."""
     parser = argparse.ArgumentParser(description=__doc__.strip().split('\n')[0])
@@ -209,10 +246,10 @@ def main(argv=None):
     report = pathlib.Path(args.report or f'{bag}_report').resolve()
     bag.parent.mkdir(parents=True, exist_ok=True)
     protocol = pathlib.Path(args.protocol).resolve()
-    from neck_muscle_allocator.static_model import STATIC_MODEL_FILES
-    static_file = STATIC_MODEL_FILES.get(args.static_model, pathlib.Path(args.static_model))
-    if not pathlib.Path(static_file).is_file():
-        print(f'main_job: error: static model {static_file} not found', file=sys.stderr)
+    try:
+        static_file = check_inputs(protocol, args.static_model)
+    except (ProtocolError, StaticModelError) as error:
+        print(f'main_job: error: {error}', file=sys.stderr)
         return 2
     try:
         specs = load_graph(args.graph)
@@ -221,7 +258,7 @@ def main(argv=None):
                 spec.param_overrides.append(f'output:={bag}')
             if spec.executable == 'experiment':
                 spec.param_overrides.append(f'protocol_file:={protocol}')
-            if spec.executable == 'allocator' and args.static_model != 'paper':
+            if spec.executable in ('allocator', 'validator') and args.static_model != 'paper':
                 spec.param_overrides.append(f'static_model_file:={static_file}')
         tee = Tee(sys.stdout)
         runner = GraphRunner(specs, out=tee)
@@ -231,7 +268,9 @@ def main(argv=None):
     print(f'main_job: {protocol.name} on {args.graph}, recording {bag}', flush=True)
     code = runner.run_until_signal(duration=args.timeout)
     if not any('experiment: protocol complete' in line for line in tee.lines):
-        print(f'main_job: the protocol did not complete (runner exit {code})', file=sys.stderr)
+        reason = f'the protocol did not complete (runner exit {code})'
+        write_failure_report(report, reason, tee.lines, bag, protocol.stem, args.static_model)
+        print(f'main_job: {reason}; report in {report}', file=sys.stderr)
         return 1
     try:
         complete = completeness(bag, tee.lines)

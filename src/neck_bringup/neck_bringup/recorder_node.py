@@ -21,17 +21,34 @@ import importlib
 import json
 import time
 
+from builtin_interfaces.msg import Time
 from neck_bringup.bag_tools import BagError, BagWriter, FLUSH_PERIOD_S, offered_qos
+from neck_msgs.msg import RecorderStatus
 from neck_sim.node_support import init_with_stop_flag
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 DRAIN_IDLE_S = 0.3
+STATUS_TOPIC = '/neck/recorder_status'
+STATUS_PERIOD_S = 0.2
+IGNORED_TOPICS = ('/rosout', '/parameter_events', STATUS_TOPIC)
+MAX_ERROR_CHARS = 500
 # A drain ends at the latest this long after the stop, even if publishers are still sending.
 DRAIN_MAX_S = 2.0
+
+
+def _wall_time():
+    """Return the system clock as builtin_interfaces/Time."""
+    now = time.time_ns()
+    return Time(sec=now // 1_000_000_000, nanosec=now % 1_000_000_000)
+
+
+def _capped(text):
+    return text if len(text) <= MAX_ERROR_CHARS else text[:MAX_ERROR_CHARS] + '...'
 
 
 def message_class(type_name):
@@ -83,6 +100,13 @@ class Recorder(Node):
         self._types = {}
         self._recorded_topics = {}
         self.create_timer(flush_period, self._flush)
+        # Which publishers the recording has matched and what it wrote, so that a run can
+        # wait for all of them before anything is published (not recorded itself). A steady
+        # clock: with use_sim_time the ROS clock stands still while the simulator is paused,
+        # which is exactly when a run waits for this status.
+        self.status_pub = self.create_publisher(RecorderStatus, STATUS_TOPIC, 10)
+        self.create_timer(STATUS_PERIOD_S, self._publish_status,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         topics = [t for t in self.get_parameter('topics').value if t]
         for entry in topics:
             name, _, type_name = entry.partition(':')
@@ -111,7 +135,7 @@ class Recorder(Node):
 
     def _discover(self):
         for topic, types in self.get_topic_names_and_types():
-            if topic in self._recorded_topics or topic in ('/rosout', '/parameter_events'):
+            if topic in self._recorded_topics or topic in IGNORED_TOPICS:
                 continue
             publishers = self.get_publishers_info_by_topic(topic)
             best_effort = any(p.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
@@ -152,6 +176,21 @@ class Recorder(Node):
             self._error_reported = True
             self.get_logger().error(f'{error}; further messages are counted as lost')
             print(f'recorder: error: {error}', flush=True)
+
+    def status(self):
+        """Return the neck_msgs/RecorderStatus of the recording now."""
+        message = RecorderStatus()
+        message.stamp = _wall_time()
+        matched = self.matched_publishers()
+        message.topics = sorted(matched)
+        message.matched_publishers = [matched[t] for t in message.topics]
+        message.recorded = [self.bag.counts[t] for t in message.topics]
+        message.lost = [self.lost[t] for t in message.topics]
+        message.error = _capped(str(self.bag.error)) if self.bag.error is not None else ''
+        return message
+
+    def _publish_status(self):
+        self.status_pub.publish(self.status())
 
     def matched_publishers(self):
         """Return {topic: number of publishers matched with the recording subscription}."""

@@ -160,6 +160,15 @@ def command_line(spec, executable):
     return argv
 
 
+def _die_with_parent():
+    """In the child before exec: get SIGTERM when the runner dies, even by SIGKILL (Linux)."""
+    try:
+        import ctypes
+        ctypes.CDLL('libc.so.6', use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass  # not Linux: the runner's own signal handling still stops its nodes
+
+
 def child_environment():
     """Return the environment for children: DDS confined to this machine."""
     env = confine_to_loopback(dict(os.environ))
@@ -171,11 +180,16 @@ def child_environment():
 class ManagedNode:
     """One child process with its output pump."""
 
-    def __init__(self, spec, executable, out):
-        """Remember how to start the node; `out` is the stream for prefixed output."""
+    def __init__(self, spec, executable, out, on_output_broken=None):
+        """
+        Remember how to start the node; `out` is the stream for prefixed output.
+
+        on_output_broken: called (once) when writing to `out` fails, e.g. a closed pipe.
+        """
         self.spec = spec
         self.executable = executable
         self.out = out
+        self.on_output_broken = on_output_broken
         self.process = None
         self.restarts = 0
         self._pump = None
@@ -185,14 +199,23 @@ class ManagedNode:
         self.process = subprocess.Popen(
             command_line(self.spec, self.executable), env=child_environment(),
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-            start_new_session=True, text=True, errors='replace', bufsize=1)
+            start_new_session=True, text=True, errors='replace', bufsize=1,
+            preexec_fn=_die_with_parent)
         self._pump = threading.Thread(target=self._forward_output, daemon=True)
         self._pump.start()
 
     def _forward_output(self):
+        broken = False
         for line in self.process.stdout:
-            self.out.write(f'[{self.spec.name}] {line}')
-            self.out.flush()
+            if broken:
+                continue  # keep draining, so that the child never blocks on a full pipe
+            try:
+                self.out.write(f'[{self.spec.name}] {line}')
+                self.out.flush()
+            except (OSError, ValueError):  # BrokenPipeError, or the stream was closed
+                broken = True
+                if self.on_output_broken is not None:
+                    self.on_output_broken(self.spec.name)
 
     def poll(self):
         """Return the exit code, or None while running."""
@@ -222,15 +245,28 @@ class GraphRunner:
         for spec in specs:
             for params in spec.parameters:
                 check_parameter_file(params)
-        self.nodes = [ManagedNode(spec, find_executable(spec.package, spec.executable), out)
+        self.nodes = [ManagedNode(spec, find_executable(spec.package, spec.executable), out,
+                                  self._output_broken)
                       for spec in specs]
         self._stop_signal = None
+        self._output_is_broken = False
         self._failed = []
 
     def log(self, text):
-        """Write a runner message."""
-        self.out.write(f'[runner] {text}\n')
-        self.out.flush()
+        """Write a runner message (nothing, once the output is broken)."""
+        if self._output_is_broken:
+            return
+        try:
+            self.out.write(f'[runner] {text}\n')
+            self.out.flush()
+        except (OSError, ValueError):
+            self._output_broken('runner')
+
+    def _output_broken(self, _who):
+        """Stop the graph (not orphan it) once its output is gone (e.g. `| head` exited)."""
+        self._output_is_broken = True
+        if self._stop_signal is None:
+            self._stop_signal = signal.SIGTERM
 
     def request_stop(self, signum, _frame=None):
         """Signal handler: remember the signal; the main loop forwards it."""
@@ -316,6 +352,8 @@ class GraphRunner:
         if self._failed:
             self.log(f'failed node(s): {", ".join(self._failed)}')
             exit_code = 1
+        if self._output_is_broken:
+            exit_code = 1  # stopped because nobody reads the output any more
         return exit_code
 
     def _wait(self, nodes, period, escalation):

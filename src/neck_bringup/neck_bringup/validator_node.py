@@ -23,11 +23,14 @@ from neck_sim.checks import complete_activation_vector, InputError
 from neck_sim.node_support import (stamp_seconds, to_time, UNUSABLE, USABLE, vector_to_wrench,
                                    wrench_to_vector)
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
+MAX_LABEL_CHARS = 80
+MAX_NOTE_CHARS = 500
+WRENCH_SOURCE_CHECK_S = 0.5
 LOSSLESS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
                       reliability=ReliabilityPolicy.RELIABLE)
 
@@ -41,7 +44,11 @@ class Validator(Recorder):
         self.declare_parameter('static_model_file', str(STATIC_MODEL_FILE), ParameterDescriptor(
             description='static model .npz the allocator uses', read_only=True))
         self.declare_parameter('tolerance', 0.05, ParameterDescriptor(
-            description='[-] pass threshold on the relative deviation along the request'))
+            description='[-] pass threshold on the relative deviation along the request',
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1.0)]))
+        self.declare_parameter('simulator_node', 'neck_simulator', ParameterDescriptor(
+            description='name of the node whose /neck/head_wrench is compared; wrenches '
+            'while any other node publishes there are flagged', read_only=True))
         self.declare_parameter('window', 0.1, ParameterDescriptor(
             description='[s] steady-state window (simulated time)', read_only=True))
         self.declare_parameter('max_wait', 1.0, ParameterDescriptor(
@@ -60,6 +67,7 @@ class Validator(Recorder):
         self.static_load = np.zeros(6)
         self.note = ''
         self.now = 0.0
+        self.rejected_wrenches = 0
         self.answered_stamp = None  # header stamp of the last answer (= its request's stamp)
         self.published = {'/neck/steady_state_comparison': 0}
         self.comparison_pub = self.create_publisher(
@@ -70,19 +78,23 @@ class Validator(Recorder):
         self.create_subscription(MuscleActivations, '/neck/muscle_activations',
                                  self._on_activations, LOSSLESS)
         self.create_subscription(WrenchStamped, '/neck/head_wrench', self._on_wrench, LOSSLESS)
-        # Which publishers the recording has matched, so that a run can wait for all of them
-        # before anything is published (not recorded itself).
-        self.status_pub = self.create_publisher(String, '/neck/recorder_status', 10)
-        # A steady clock: with use_sim_time the ROS clock stands still while the simulator
-        # is paused, which is exactly when the run waits for this status.
-        self.create_timer(0.2, self._publish_status, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.foreign_wrench_sources = []
+        self.create_timer(WRENCH_SOURCE_CHECK_S, self._check_wrench_sources,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
 
-    def _publish_status(self):
-        self.status_pub.publish(String(data=json.dumps(self.matched_publishers(),
-                                                       sort_keys=True)))
+    def _check_wrench_sources(self):
+        """Remember the publishers of /neck/head_wrench that are not the simulator."""
+        simulator = self.get_parameter('simulator_node').value
+        foreign = sorted({f'{info.node_namespace.rstrip("/")}/{info.node_name}'
+                          for info in self.get_publishers_info_by_topic('/neck/head_wrench')
+                          if info.node_name != simulator})
+        if foreign and foreign != self.foreign_wrench_sources:
+            self.get_logger().error('/neck/head_wrench has publishers other than the '
+                                    f'simulator: {", ".join(foreign)}; comparisons flagged')
+        self.foreign_wrench_sources = foreign
 
     def _on_step(self, msg):
-        self.label = msg.data
+        self.label = msg.data[:MAX_LABEL_CHARS]
 
     def _on_request(self, msg):
         self.requested = wrench_to_vector(msg.wrench)
@@ -115,8 +127,15 @@ class Validator(Recorder):
         self.detector.restart(self.now)
 
     def _on_wrench(self, msg):
-        self.now = stamp_seconds(msg.header.stamp)
+        now = stamp_seconds(msg.header.stamp)
         measured = wrench_to_vector(msg.wrench)
+        if not (np.all(np.isfinite(measured)) and np.isfinite(now) and now >= self.now):
+            self.rejected_wrenches += 1
+            if self.rejected_wrenches == 1 or self.rejected_wrenches % 1000 == 0:
+                self.get_logger().error(f'head wrench refused ({self.rejected_wrenches} so far):'
+                                        ' non-finite values or a stamp going backwards')
+            return
+        self.now = now
         if self.request_time is not None and self.now - self.request_time > self.gap_timeout:
             self._publish(validation.SettledLoad(False, self.now, 0.0, measured),
                           np.zeros(6), f'gap: no activations {self.gap_timeout:g} s after '
@@ -144,6 +163,10 @@ class Validator(Recorder):
         msg.settled = bool(result.settled)
         msg.tolerance = float(self.get_parameter('tolerance').value)
         msg.passed = bool(result.settled and figures['relative_deviation'] <= msg.tolerance)
+        if self.foreign_wrench_sources:
+            msg.passed = False
+            note = (f'head wrench also published by {", ".join(self.foreign_wrench_sources)}'
+                    f'; {note}')[:MAX_NOTE_CHARS]
         msg.note = note
         self.comparison_pub.publish(msg)
         self.published['/neck/steady_state_comparison'] += 1

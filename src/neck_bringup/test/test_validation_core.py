@@ -60,13 +60,39 @@ def test_protocol_expansion_and_shipped_protocols(tmp_path):
 
 
 @pytest.mark.parametrize('text, message', [
-    ('steps: [{label: a, hold: -1, force: [1, 0, 0]}]', 'hold must be > 0'),
+    ('steps: [{label: a, hold: -1, force: [1, 0, 0]}]', r'step 1 \(a\): hold must be in'),
+    ('steps: [{label: a, hold: .nan, force: [1, 0, 0]}]', r'\(a\): hold must be in'),
+    ('steps: [{label: a, hold: .inf, force: [1, 0, 0]}]', r'\(a\): hold must be in'),
+    ('steps: [{label: a, hold: x, force: [1, 0, 0]}]', r'\(a\): hold must be a number'),
+    ('steps: [{label: a, hold: true, force: [1, 0, 0]}]', r'\(a\): hold must be a number'),
+    ('steps: [{label: a, hold: [1], force: [1, 0, 0]}]', r'\(a\): hold must be a number'),
     ('steps: [{label: a, force: [1, 0]}]', 'list of 3 numbers'),
+    ('steps: [{label: a, force: 5}]', 'list of 3 numbers'),
+    ('steps: [{label: a, force: [1, x, 0]}]', 'force must be numbers'),
+    ('steps: [{label: a, moment: [1, 0, 0, 0]}]', 'moment must be a list of 3'),
     ('steps: [{label: a, hold: 1}]', 'needs a direction'),
-    ('steps: [{label: a, direction: flexion, fraction: 50}]', 'fraction'),
-    ('steps: [{label: a, force: [1, 0, 0], burst: 0}]', 'burst'),
+    ('steps: [{label: a, direction: flexion, fraction: 50}]', r'\(a\): fraction must be in'),
+    ('steps: [{label: a, direction: flexion, fraction: x}]', 'fraction must be a number'),
+    ('steps: [{label: a, direction: flexon}]', "unknown direction 'flexon'"),
+    ('steps: [{label: a, direction: flexion, force: [1, 0, 0]}]', 'not both'),
+    ('steps: [{label: a, force: [1, 0, 0], burst: 0}]', 'burst must be in'),
+    ('steps: [{label: a, force: [1, 0, 0], burst: 1.5}]', 'burst must be a whole number'),
+    ('steps: [{label: a, force: [1, 0, 0], burst: x}]', 'burst must be a number'),
+    ('steps: [{label: a, bad_activations: -3}]', 'bad_activations must be in'),
+    ('steps: [{label: a, force: [1, 0, 0], frobnicate: 1}]', 'unknown field'),
+    ('steps: [{label: "", force: [1, 0, 0]}]', 'label must be 1 to'),
+    ('steps: [{label: [a], force: [1, 0, 0]}]', 'label must be text'),
+    ('steps: [5]', 'step 1: expected a mapping'),
+    ('steps: {a: 1}', 'steps must be a list'),
     ('steps: []', 'no steps'),
+    ('steps: [{force: [1, 0, 0]}]\nsettle: -1', 'settle must be in'),
+    ('steps: [{force: [1, 0, 0]}]\nvariant: half', "unknown variant 'half'"),
+    ('steps: [{force: [1, 0, 0]}]\nstepz: []', 'unknown field'),
+    ('expand: {directions: flexion}', 'must be lists'),
+    ('expand: {directions: [flexon], fractions: [1.0]}', "unknown direction 'flexon'"),
+    ('expand: [1]', 'expand must be a mapping'),
     ('[unclosed', 'not valid YAML'),
+    ('- just a list', 'expected a mapping'),
 ])
 def test_bad_protocols_name_the_step(tmp_path, text, message):
     """Malformed protocol files raise ProtocolError with the step and the reason."""
@@ -76,3 +102,14 @@ def test_bad_protocols_name_the_step(tmp_path, text, message):
         experiment.load_protocol(path)
     with pytest.raises(experiment.ProtocolError, match='not found'):
         experiment.load_protocol(tmp_path / 'missing.yaml')
+
+
+@pytest.mark.parametrize('previous, now, refused', [
+    (None, 0.0, ''), (1.0, 1.01, ''), (1.0, 1.0, ''),
+    (1.0, 0.99, 'backwards'), (1.0, 2.0**31 - 1, 'jumped forward'),
+    (1.0, float('nan'), 'not finite'), (None, float('inf'), 'not finite'),
+])
+def test_clock_jumps_are_refused(previous, now, refused):
+    """/clock readings that go backwards, jump ahead or are not finite get a reason."""
+    reason = experiment.clock_jump(previous, now)
+    assert (refused in reason) if refused else reason == ''

@@ -34,7 +34,11 @@ STATIC_MODEL_FILE = DATA_DIR / 'static_model.npz'
 # 'paper': the seven joints of de Bruijn et al. 2016 (21 DOF, the default everywhere);
 # 'atlas': C2-C1 and C1-C0 separately (24 DOF), an extension of this project.
 STATIC_MODEL_FILES = {'paper': STATIC_MODEL_FILE, 'atlas': DATA_DIR / 'static_model_atlas.npz'}
-FORMAT_VERSION = 1
+# 2: the header carries content_hash, a SHA-256 of the header and every array, so that a file
+# edited or damaged after it was written (reordered names, changed numbers) is refused.
+FORMAT_VERSION = 2
+ARRAY_NAMES = ('icr', 'pcsa', 'mass', 'max_force', 'moment_arms', 'passive_moment',
+               'load_map', 'head_cog')
 AXES = ('rx', 'ry', 'rz')
 GRAVITY = (0.0, 0.0, -9.81)  # [m/s^2] as in the MJCF
 SCAPULAR_GROUPS = ('trapezius', 'levator_scapulae', 'rhomboid_minor')
@@ -71,15 +75,15 @@ class StaticModel:
     def save(self, path=STATIC_MODEL_FILE):
         """Write the model as .npz with a JSON header (names, hash, format version)."""
         header = {'format_version': FORMAT_VERSION, 'model_hash': self.model_hash,
-                  'joint_names': self.joint_names, 'muscle_names': self.muscle_names,
-                  'muscle_groups': self.muscle_groups, 'sigma_max': self.sigma_max,
+                  'joint_names': list(self.joint_names),
+                  'muscle_names': list(self.muscle_names),
+                  'muscle_groups': list(self.muscle_groups), 'sigma_max': self.sigma_max,
                   'joint_set': self.joint_set}
+        arrays = {name: np.asarray(getattr(self, name), dtype=float) for name in ARRAY_NAMES}
+        header['content_hash'] = content_hash(header, arrays)
         pathlib.Path(path).parent.mkdir(parents=True, exist_ok=True)
         with open(path, 'wb') as handle:
-            np.savez(handle, header=np.array(json.dumps(header, sort_keys=True)),
-                     icr=self.icr, pcsa=self.pcsa, mass=self.mass, max_force=self.max_force,
-                     moment_arms=self.moment_arms, passive_moment=self.passive_moment,
-                     load_map=self.load_map, head_cog=self.head_cog)
+            np.savez(handle, header=np.array(json.dumps(header, sort_keys=True)), **arrays)
 
     @classmethod
     def load(cls, path=STATIC_MODEL_FILE):
@@ -91,9 +95,7 @@ class StaticModel:
         try:
             with np.load(path, allow_pickle=False) as data:
                 header = json.loads(str(data['header']))
-                arrays = {k: data[k].astype(float) for k in (
-                    'icr', 'pcsa', 'mass', 'max_force', 'moment_arms', 'passive_moment',
-                    'load_map', 'head_cog')}
+                arrays = {k: data[k].astype(float) for k in ARRAY_NAMES}
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as error:
             # A truncated, bit-flipped or foreign file; json.JSONDecodeError is a ValueError.
             raise StaticModelError(f'static model file {path} is corrupt: '
@@ -108,7 +110,13 @@ class StaticModel:
                                    f'{", ".join(missing)}')
         if header.get('format_version') != FORMAT_VERSION:
             raise StaticModelError(f'{path}: format version {header.get("format_version")}, '
-                                   f'expected {FORMAT_VERSION}')
+                                   f'expected {FORMAT_VERSION} (regenerate with python -m '
+                                   'neck_muscle_allocator.static_model)')
+        stored = header.pop('content_hash', None)
+        if stored != content_hash(header, arrays):
+            raise StaticModelError(f'static model file {path} was changed after it was '
+                                   'written (content hash mismatch: edited names or numbers, '
+                                   'or damage); regenerate it')
         model = cls(header['joint_names'], arrays['icr'], header['muscle_names'],
                     header['muscle_groups'], arrays['pcsa'], arrays['mass'],
                     arrays['max_force'], arrays['moment_arms'], arrays['passive_moment'],
@@ -116,6 +124,17 @@ class StaticModel:
                     header['model_hash'], header.get('joint_set', 'paper'))
         model.check()
         return model
+
+    def check_against(self, neck_model, path='static model'):
+        """Raise StaticModelError unless this model was built from `neck_model` (NeckModel)."""
+        current = model_hash(neck_model)
+        if self.model_hash != current:
+            raise StaticModelError(f'{path} was built from another dynamic model '
+                                   f'({self.model_hash[:12]}, current {current[:12]}); '
+                                   'regenerate with python -m neck_muscle_allocator.static_model')
+        if list(self.muscle_names) != list(neck_model.muscle_names):
+            raise StaticModelError(f"{path}: muscle names differ from the dynamic model's "
+                                   '(order or spelling)')
 
     def check(self):
         """Raise StaticModelError unless shapes agree and every number is finite."""
@@ -132,6 +151,16 @@ class StaticModel:
                 raise StaticModelError(f'static model: {name} has non-finite entries')
         if len(self.muscle_groups) != n:
             raise StaticModelError('static model: muscle_groups and muscle_names differ')
+
+
+def content_hash(header, arrays):
+    """Return the SHA-256 (hex) of a header mapping and the named float arrays."""
+    digest = hashlib.sha256(json.dumps(header, sort_keys=True).encode())
+    for name in ARRAY_NAMES:
+        array = np.ascontiguousarray(arrays[name], dtype='<f8')
+        digest.update(f'{name}{array.shape}'.encode())
+        digest.update(array.tobytes())
+    return digest.hexdigest()
 
 
 def model_hash(neck_model):

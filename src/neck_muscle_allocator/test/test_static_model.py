@@ -124,3 +124,36 @@ def test_corrupt_files_are_refused_with_the_path(tmp_path):
     np.savez(keyless, **arrays)
     with pytest.raises(StaticModelError, match='lacks muscle_names'):
         StaticModel.load(keyless)
+
+
+@pytest.mark.parametrize('edit', ['reordered_names', 'scaled_arms', 'other_hash'])
+def test_edited_files_are_refused(stored, neck, tmp_path, edit):
+    """Names reordered or numbers changed after writing: refused by the content hash."""
+    import json
+    path = tmp_path / 'model.npz'
+    stored.save(path)
+    with np.load(path) as data:
+        arrays = {k: data[k] for k in data.files}
+    header = json.loads(str(arrays['header']))
+    if edit == 'reordered_names':
+        header['muscle_names'] = header['muscle_names'][::-1]
+    elif edit == 'scaled_arms':
+        arrays['moment_arms'] = arrays['moment_arms'] * 1.01
+    else:
+        header['model_hash'] = '0' * 64
+    arrays['header'] = np.array(json.dumps(header))
+    np.savez(path, **arrays)
+    with pytest.raises(StaticModelError, match='changed after it was written'):
+        StaticModel.load(path)
+
+
+def test_a_model_of_another_dynamic_model_is_refused(stored, neck, tmp_path):
+    """check_against: a consistent file built from a different model (hash or names)."""
+    import dataclasses
+    stored.check_against(neck)
+    other = dataclasses.replace(stored, model_hash='f' * 64)
+    with pytest.raises(StaticModelError, match='another dynamic model'):
+        other.check_against(neck)
+    swapped = dataclasses.replace(stored, muscle_names=stored.muscle_names[::-1])
+    with pytest.raises(StaticModelError, match='muscle names differ'):
+        swapped.check_against(neck)

@@ -6,6 +6,7 @@ The Jazzy main() idiom, and the message conversions: wrenches as [fx, fy, fz, mx
 """
 
 import signal
+import time
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Wrench
@@ -17,7 +18,10 @@ from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor,
                              SingleThreadedExecutor)
 from rclpy.signals import SignalHandlerOptions
 
-ACK_TIMEOUT_S = 10.0
+# [s] how long a stopping node waits, in total over its publishers, for subscribers to
+# acknowledge what it sent: on loopback a live recorder acknowledges within milliseconds, so
+# this only bounds what a dead peer costs.
+ACK_TIMEOUT_S = 1.0
 # Statuses of allocator answers: applied, ignored (no activations to apply); anything else is
 # refused. Shared by the simulator and the validator, which compares only what was applied.
 USABLE = (MuscleActivations.STATUS_OK, MuscleActivations.STATUS_INFEASIBLE)
@@ -66,6 +70,22 @@ def init_with_stop_flag(args=None):
     return stop
 
 
+def wait_for_acknowledgements(node, timeout_s=ACK_TIMEOUT_S):
+    """
+    Wait until every reliable subscriber acknowledged what `node` published, <= timeout_s.
+
+    One deadline for all publishers, so a dead peer costs at most `timeout_s` [s] in total.
+    Returns the number of publishers whose messages were not all acknowledged in time.
+    """
+    deadline = time.monotonic() + timeout_s
+    unacknowledged = 0
+    for publisher in node.publishers:
+        remaining = max(0.0, deadline - time.monotonic())
+        if not publisher.wait_for_all_acked(Duration(nanoseconds=int(remaining * 1e9))):
+            unacknowledged += 1
+    return unacknowledged
+
+
 def spin_until_shutdown(node_factory, args=None, on_exit=None, threads=1):
     """
     Create the node, spin until SIGINT/SIGTERM, flush its publishers, then shut down.
@@ -90,8 +110,7 @@ def spin_until_shutdown(node_factory, args=None, on_exit=None, threads=1):
             executor.spin_once(timeout_sec=0.05)
         if threads > 1:
             executor.shutdown(timeout_sec=STOP_WAIT_S)
-        for publisher in node.publishers:
-            publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+        wait_for_acknowledgements(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -32,6 +32,9 @@ from std_srvs.srv import Trigger
 LOSSLESS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
                       reliability=ReliabilityPolicy.RELIABLE)
 MODES = ('isometric', 'free')
+# One ~/step call blocks the node while it steps (about 1 ms of wall time per step): at
+# most this many steps per call keeps every other service answered within a few seconds.
+MAX_STEPS_PER_REQUEST = 2000
 # Activations of these statuses carry no usable pattern: keep the previous activations.
 
 
@@ -214,8 +217,10 @@ class SimNode(Node):
         return response
 
     def _on_step(self, request, response):
-        if request.steps <= 0:
-            response.success, response.message = False, 'steps must be > 0'
+        if not 0 < request.steps <= MAX_STEPS_PER_REQUEST:
+            response.success, response.message = False, (
+                f'steps must be in [1, {MAX_STEPS_PER_REQUEST}] (the node answers nothing '
+                'else while it steps); call again for more')
         else:
             self._advance(int(request.steps))
             self._publish()
