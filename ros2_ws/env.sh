@@ -6,6 +6,8 @@ _neck_ws="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 _neck_venv="${_neck_ws}/venv"
 export VIRTUAL_ENV="${_neck_venv}"
 case ":${PATH}:" in *":${_neck_venv}/bin:"*) ;; *) export PATH="${_neck_venv}/bin:${PATH}" ;; esac
+# The workspace's `ros2` (ros2_ws/bin/ros2), unless a real ros2cli is installed.
+if ! command -v ros2 >/dev/null 2>&1; then export PATH="${_neck_ws}/bin:${PATH}"; fi
 # The wheels' shared libraries live in venv/lib and site-packages/ros_*.libs. Setting the path
 # here (instead of ros_wheels_bootstrapper re-executing every Python process) keeps child
 # processes and signal handling simple.

@@ -28,6 +28,13 @@
     </transport_descriptors>
     <participant profile_name="neck_loopback_participant" is_default_profile="true">
       <rtps>
+        <builtin>
+          <discovery_config>
+            <!-- Announce every 1 s instead of 3 s: a process that joins (a `ros2` command,
+                 a node) and missed the first exchange finds the graph within about 1 s. -->
+            <leaseAnnouncement><sec>1</sec></leaseAnnouncement>
+          </discovery_config>
+        </builtin>
         <useBuiltinTransports>false</useBuiltinTransports>
         <userTransports>
           <transport_id>neck_shm</transport_id>
