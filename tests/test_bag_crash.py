@@ -36,7 +36,7 @@ def sequence_numbers(bag):
 
 
 def env_with_path():
-    """Return the environment with this interpreter's import path (the worker imports the tools)."""
+    """Return the environment with this import path (the worker imports the bag tools)."""
     return dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path), PYTHONUNBUFFERED='1')
 
 

@@ -47,19 +47,26 @@ def simulator(domain_id, processes):
 
 
 def test_paused_simulator_steps_deterministically(simulator, probe):
-    """step(100) twice from reset gives the same joint state; time advances by 100 dt."""
+    """step(100) twice from reset: the same joint state, 100 dt later; time never rewinds."""
     probe.subscribe('/joint_states', JointState, QOS)
     states = []
     for _ in range(2):
+        before = len(probe.received['/joint_states'])
         assert call(probe, Trigger, '/neck_simulator/reset', Trigger.Request()).success
+        at_reset = probe.wait_for('/joint_states', before + 1)[-1].header.stamp
+        reset_time = at_reset.sec + 1e-9 * at_reset.nanosec
         before = len(probe.received['/joint_states'])
         response = call(probe, StepSimulation, '/neck_simulator/step',
                         StepSimulation.Request(steps=100))
-        assert response.success and response.time == pytest.approx(0.1)
+        assert response.success and response.time == pytest.approx(reset_time + 0.1)
         messages = probe.wait_for('/joint_states', before + 1)
         states.append(list(messages[-1].position))
         assert len(messages[-1].name) == 48
+    stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
+              for m in probe.received['/joint_states']]
     assert states[0] == states[1]
+    assert all(later > earlier for earlier, later in zip(stamps, stamps[1:])), \
+        'simulated time went backwards across a reset'
     bad = call(probe, StepSimulation, '/neck_simulator/step', StepSimulation.Request(steps=0))
     assert not bad.success
     # 2^31 - 1 steps would block the node for weeks: refused, and the node still answers.
@@ -194,3 +201,17 @@ def test_keep_latest_answers_every_load_skipping_stale_ones(domain_id, processes
     assert sorted(a.header.stamp.nanosec for a in answers) == list(range(1, count + 1))
     process.stop()
     assert 'loads skipped (keep_latest)' in process.output
+
+
+@pytest.mark.parametrize('argv, expected', [
+    ([], ('neck_simulator', '/')),
+    (['--ros-args', '-r', '__node:=sim2'], ('sim2', '/')),
+    (['--ros-args', '--remap', '__ns:=/neck2'], ('neck_simulator', '/neck2')),
+    (['--ros-args', '-r', 'neck_simulator:__node:=other', '-r', '__ns:=b'], ('other', '/b')),
+    (['--ros-args', '-r', 'someone_else:__node:=x'], ('neck_simulator', '/')),
+    (['-r', '__node:=not_a_ros_arg'], ('neck_simulator', '/')),
+])
+def test_the_remapped_name_a_node_checks_for(argv, expected):
+    """The duplicate check looks for the name and namespace the remaps give the node."""
+    from neck_sim.node_support import resolved_node_name
+    assert resolved_node_name('neck_simulator', args=['simulator', *argv]) == expected

@@ -107,3 +107,26 @@ def test_help_on_every_verb():
             result = subprocess.run([ROS2, command, verb, '--help'], capture_output=True,
                                     text=True)
             assert result.returncode == 0 and 'usage: ros2' in result.stdout, (command, verb)
+
+
+def test_a_second_node_of_the_same_name_is_refused(domain_id, processes):
+    """A second simulator in the domain exits 2 with a clear reason; the first runs on."""
+    first = ManagedProcess([ROS2, 'run', 'neck_sim', 'simulator'], ros_environment(domain_id),
+                           'first')
+    processes.append(first)
+    first.wait_for_line(r'258 muscles')
+    second = ManagedProcess([ROS2, 'run', 'neck_sim', 'simulator'],
+                            ros_environment(domain_id), 'second')
+    processes.append(second)
+    assert second.process.wait(timeout=60) == 2, second.output
+    assert 'a node named /neck_simulator is already running' in second.output
+    assert first.process.poll() is None
+    code, out = ros2(domain_id, 'node', 'list')
+    assert out.split().count('/neck_simulator') == 1, out
+    # Under another name it may run beside the first.
+    renamed = ManagedProcess([ROS2, 'run', 'neck_sim', 'simulator', '--ros-args', '-r',
+                              '__node:=neck_simulator_2', '-p', 'start_paused:=true'],
+                             ros_environment(domain_id), 'renamed')
+    processes.append(renamed)
+    renamed.wait_for_line(r'258 muscles')
+    assert renamed.process.poll() is None

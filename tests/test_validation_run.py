@@ -156,3 +156,19 @@ def test_bad_inputs_are_refused_before_the_graph_starts(tmp_path, arguments, mes
     assert result.returncode == 2, result.stdout + result.stderr
     assert message in result.stderr
     assert not bag.exists()
+
+
+def test_main_jobs_reserve_domains_of_their_own():
+    """Two runs at once get different domains, outside the tests' and a shell's; loopback."""
+    from neck_bringup.dds import MAIN_JOB_DOMAINS, reserve_domain
+    first, held = reserve_domain()
+    try:
+        second, also_held = reserve_domain()
+        try:
+            assert first != second and {first, second} <= set(MAIN_JOB_DOMAINS)
+            assert held.getsockname()[0] == '127.0.0.1'
+        finally:
+            also_held.close()
+    finally:
+        held.close()
+    assert reserve_domain(range(first, first + 1))[0] == first  # free again once released

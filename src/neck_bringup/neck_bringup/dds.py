@@ -17,6 +17,7 @@ No rclpy here.
 
 import os
 import pathlib
+import socket
 
 PROFILE_VARIABLES = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
 PROFILE_RELATIVE = pathlib.Path('config') / 'dds' / 'fastdds_loopback.xml'
@@ -35,6 +36,32 @@ def loopback_profile():
     raise FileNotFoundError(
         f'{PROFILE_RELATIVE} not found under {", ".join(str(r) for r in roots)}: set NECK_REPO '
         'to the repository (source ros2_ws/env.sh)')
+
+
+# Domains the main job picks from: apart from the tests' 1-200 (neck_bringup.testing) and from
+# an interactive shell's domain; ROS 2 documents 215-232 as usable on Linux.
+MAIN_JOB_DOMAINS = range(215, 233)
+# A domain is reserved by holding a TCP socket on 127.0.0.1:RESERVATION_PORT_BASE + id (the
+# idea of ros-jazzy-domain-coordinator, which binds every interface instead).
+RESERVATION_PORT_BASE = 34000
+
+
+def reserve_domain(candidates=MAIN_JOB_DOMAINS):
+    """
+    Return (domain_id, reservation) for the first domain no other process of ours holds.
+
+    `reservation` is a bound socket: keep it open as long as the domain is in use. Raises
+    RuntimeError if every candidate is taken.
+    """
+    for domain in candidates:
+        reservation = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        try:
+            reservation.bind(('127.0.0.1', RESERVATION_PORT_BASE + domain))
+            return domain, reservation
+        except OSError:
+            reservation.close()
+    raise RuntimeError(f'every ROS domain in {candidates.start}-{candidates.stop - 1} is '
+                       'in use by another run')
 
 
 def confine_to_loopback(env):

@@ -23,7 +23,8 @@ from neck_bringup.experiment import clock_jump, load_protocol, ProtocolError
 from neck_msgs.msg import MuscleActivations, RecorderStatus
 from neck_msgs.srv import ComputeMvc
 from neck_muscle_allocator.allocator import MVC_DIRECTIONS
-from neck_sim.node_support import wait_for_acknowledgements
+from neck_sim.node_support import (DuplicateNodeError, EXIT_DUPLICATE, refuse_duplicate_name,
+                                   wait_for_acknowledgements)
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -86,6 +87,8 @@ class ExperimentRunner(Node):
         self.step_due = False
         self.answers = 0
         self.answered_stamps = set()
+        self.sent_at = {}  # request stamp -> monotonic time the load was published
+        self.round_trips = []  # [s]
         self.recorder_status = None
         self.recorder_error = ''
         self.create_subscription(RecorderStatus, '/neck/recorder_status', self._on_status, 10)
@@ -165,6 +168,7 @@ class ExperimentRunner(Node):
         w = msg.wrench
         w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z = (
             float(v) for v in load)
+        self.sent_at.setdefault((stamp.sec, stamp.nanosec), time.monotonic())
         self.load_pub.publish(msg)
         self.published['/neck/desired_head_load'] += 1
 
@@ -196,7 +200,13 @@ class ExperimentRunner(Node):
 
     def _on_answer(self, msg):
         self.answers += 1
-        self.answered_stamps.add((msg.header.stamp.sec, msg.header.stamp.nanosec))
+        key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        self.answered_stamps.add(key)
+        # True round trip: load published to its answer received, both on this process's
+        # monotonic clock (the answer carries its request's stamp). Bursts share a stamp:
+        # the first answer counts.
+        if key in self.sent_at:
+            self.round_trips.append(time.monotonic() - self.sent_at.pop(key))
 
     def _call(self, executor, client):
         future = client.call_async(Trigger.Request())
@@ -266,6 +276,12 @@ class ExperimentRunner(Node):
         self._call(executor, self.pause)
         print('experiment: published ' + json.dumps(self.published, sort_keys=True),
               flush=True)
+        trips = sorted(self.round_trips)
+        if trips:
+            summary = {'count': len(trips), 'median_ms': 1e3 * trips[len(trips) // 2],
+                       'p99_ms': 1e3 * trips[min(len(trips) - 1, int(0.99 * len(trips)))],
+                       'max_ms': 1e3 * trips[-1]}
+            print('experiment: round trip ' + json.dumps(summary, sort_keys=True), flush=True)
 
 
 def main(args=None):
@@ -274,6 +290,7 @@ def main(args=None):
     node = None
     code = 0
     try:
+        refuse_duplicate_name('experiment', args=args)
         node = ExperimentRunner()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
@@ -289,6 +306,9 @@ def main(args=None):
         print('experiment: protocol complete', flush=True)
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 130
+    except DuplicateNodeError as error:
+        print(f'experiment: error: {error}', file=sys.stderr, flush=True)
+        code = EXIT_DUPLICATE
     except (ProtocolError, RuntimeError) as error:
         print(f'experiment: error: {error}', file=sys.stderr, flush=True)
         code = 1

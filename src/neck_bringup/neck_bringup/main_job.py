@@ -127,12 +127,59 @@ def final_per_label(rows):
     return result
 
 
-def write_report(out, rows, complete, protocol, times=None, static_model='paper'):
-    """Write report.md, comparisons.csv and deviation.png into `out`; return the text."""
+ROUND_TRIP = re.compile(r'experiment: round trip (\{.*\})')
+
+
+def round_trip(lines):
+    """Return the experiment's round-trip summary (ms figures) from the run's output, or {}."""
+    for line in reversed(lines):
+        match = ROUND_TRIP.search(line)
+        if match:
+            return json.loads(match.group(1))
+    return {}
+
+
+def provenance(protocol_file, static_file, bag):
+    """Return the facts that identify a run: commit, model hashes, inputs, date, machine."""
+    import platform
+    import subprocess
+    from neck_muscle_allocator.static_model import StaticModel
+    try:
+        commit = subprocess.run(['git', '-C', str(REPO), 'rev-parse', 'HEAD'],
+                                capture_output=True, text=True, timeout=10).stdout.strip()
+        dirty = subprocess.run(['git', '-C', str(REPO), 'status', '--porcelain', '--', 'src',
+                                'config'], capture_output=True, text=True,
+                               timeout=10).stdout.strip()
+        commit = (commit or 'unknown') + (' (with uncommitted changes in src/ or config/)'
+                                          if dirty else '')
+    except (OSError, subprocess.SubprocessError):
+        commit = 'unknown (no git)'
+    static = StaticModel.load(static_file)
+    return {
+        'commit': commit,
+        'dynamic model hash': static.model_hash,
+        'static model': f'{static.joint_set} ({len(static.dof_names)} DOF), '
+                        f'{pathlib.Path(static_file).name}',
+        'protocol': str(protocol_file),
+        'bag': str(bag),
+        'date': datetime.datetime.now().astimezone().isoformat(timespec='seconds'),
+        'machine': f'{platform.node()}, {platform.platform()}, {os.cpu_count()} CPUs, '
+                   f'Python {platform.python_version()}',
+        'ROS_DOMAIN_ID': os.environ.get('ROS_DOMAIN_ID', ''),
+    }
+
+
+def write_report(out, rows, complete, protocol, times=None, static_model='paper',
+                 facts=None, trips=None, bag=None):
+    """Write report.md, comparisons.csv and the plots into `out`; return the text."""
     out.mkdir(parents=True, exist_ok=True)
     final = final_per_label(rows)
     lines = [f'# Validation run: {protocol}, static model {static_model}', '',
-             f'Static model: {static_model}.', '',
+             f'Static model: {static_model}.', '']
+    if facts:
+        lines += ['| run | |', '|---|---|'] + [f'| {k} | {v} |' for k, v in facts.items()]
+        lines += ['']
+    lines += [
              'Static model vs dynamic model, steady-state isometric head load '
              '(de Bruijn et al. 2016, section 7). Loads in N (N m for axial rotation). '
              'Fixture Fz: the vertical force of the welded skull on the fixture, which the '
@@ -155,13 +202,16 @@ def write_report(out, rows, complete, protocol, times=None, static_model='paper'
         lines += ['', f'Largest deviation: {100 * max(deviations):.2f} %', '',
                   'Target < 5 %, the paper reached < 11 %; mean {:.2%}.'.format(
                       sum(deviations) / len(deviations))]
+    if times or trips:
+        lines += ['', '## Timing', '']
+    if trips:
+        lines += [f'Round trip, load published to its answer received (both in the experiment '
+                  f'node, one monotonic clock): median {trips["median_ms"]:.2f} ms, p99 '
+                  f'{trips["p99_ms"]:.2f} ms, max {trips["max_ms"]:.2f} ms over '
+                  f'{trips["count"]} loads.', '']
     if times:
-        lines += ['', '## Timing', '',
-                  f'Desired load to published activations (as received by the recorder): '
-                  f'median {1e3 * times.get("latency_median_s", float("nan")):.2f} ms, '
-                  f'p99 {1e3 * times.get("latency_p99_s", float("nan")):.2f} ms over '
-                  f'{times["answered"]} loads. Simulation real-time factor while the graph '
-                  f'ran: {times.get("real_time_factor", float("nan")):.2f}.']
+        lines += [f'Simulation real-time factor while the graph ran (simulated time over the '
+                  f'recorder\'s wall clock): {times.get("real_time_factor", float("nan")):.2f}.']
     lines += ['', '## Bag completeness', '', '| topic | sent | in bag | ok |', '|---|---|---|---|']
     lines += [f'| {t} | {s} | {r} | {"yes" if ok else "NO"} |' for t, s, r, ok in complete]
     text = '\n'.join(lines) + '\n'
@@ -185,12 +235,73 @@ def write_report(out, rows, complete, protocol, times=None, static_model='paper'
         axes.axhline(5.0, color='k', linestyle='--', label='target 5 %')
         axes.axhline(11.0, color='r', linestyle=':', label='de Bruijn 2016: < 11 %')
         axes.set_xticks(range(len(labels)), labels, rotation=60, ha='right', fontsize=8)
-        axes.set_ylabel('|dynamic - static| along the request (%)')
+        axes.set_ylabel('deviation along the request (%)\n|dynamic - static| / |static|')
+        axes.set_title('Static vs dynamic model, steady state per step')
         axes.legend()
         figure.tight_layout()
         figure.savefig(out / 'deviation.png', dpi=110)
         pyplot.close(figure)
+    if bag is not None and final:
+        plot_wrenches(bag, final, out / 'wrench_over_time.png')
     return text
+
+
+def plot_wrenches(bag, final, path):
+    """Plot the measured head load over simulated time per step, with the static model's."""
+    import matplotlib
+    matplotlib.use('Agg')
+    from matplotlib import pyplot
+    import numpy as np
+    wrench = bag_tools.bag_to_arrays(bag, ['/neck/head_wrench']).get('/neck/head_wrench')
+    steps = [(stamp * 1e-9, message.data) for _, stamp, message in
+             bag_tools.read_messages(bag, ['/neck/experiment_step'])]
+    if wrench is None or not steps:
+        return
+    sim_time = wrench['header.stamp.sec'] + 1e-9 * wrench['header.stamp.nanosec']
+    received = wrench['t']
+    step_received = [t for t, _ in steps]
+    labels = [name for _, name in steps]
+    # The horizontal load and the twist on the left axis with the static model's (dotted);
+    # the fixture's vertical force, ten times larger and absent from the static model, on
+    # the right axis in grey.
+    columns = ['wrench.force.x', 'wrench.force.y', 'wrench.torque.z']
+    names = ['Fx (N)', 'Fy (N)', 'Mz (N m)']
+    count = len(final)
+    cols = 4
+    rows = -(-count // cols)
+    figure, axes = pyplot.subplots(rows, cols, figsize=(4.2 * cols, 2.8 * rows), squeeze=False)
+    for index, (label, row) in enumerate(final.items()):
+        axis = axes[index // cols][index % cols]
+        starts = [t for t, name in zip(step_received, labels) if name == label]
+        if not starts:
+            axis.set_visible(False)
+            continue
+        later = [t for t in step_received if t > starts[-1]]
+        end = later[0] if later else received[-1] + 1.0
+        window = (received >= starts[-1]) & (received < end)
+        statics = np.asarray(row['static'])[[0, 1, 5]]
+        for column, name, static in zip(columns, names, statics):
+            line, = axis.plot(sim_time[window], wrench[column][window], label=name, lw=1)
+            axis.axhline(static, color=line.get_color(), ls=':', lw=0.9)
+        vertical = axis.twinx()
+        vertical.plot(sim_time[window], wrench['wrench.force.z'][window], color='0.6', lw=0.8,
+                      label='Fz (N, right)')
+        vertical.tick_params(labelsize=7, colors='0.4')
+        deviation = row['relative_deviation']
+        axis.set_title(f'{label}: ' + (f'{deviation:.1%}' if deviation == deviation
+                                       else 'no load'), fontsize=9)
+        axis.set_xlabel('simulated time (s)', fontsize=8)
+        axis.tick_params(labelsize=7)
+        if index == 0:
+            handles = axis.get_legend_handles_labels()
+            extra = vertical.get_legend_handles_labels()
+            axis.legend(handles[0] + extra[0], handles[1] + extra[1], fontsize=7, loc='best')
+    for index in range(count, rows * cols):
+        axes[index // cols][index % cols].set_visible(False)
+    figure.suptitle("Head load on the fixture per step (solid), the static model's (dotted)")
+    figure.tight_layout()
+    figure.savefig(path, dpi=100)
+    pyplot.close(figure)
 
 
 def write_failure_report(out, reason, lines, bag, protocol, static_model):
@@ -237,10 +348,25 @@ def main(argv=None):
                         help='[s] wall-clock limit of the run')
     parser.add_argument('--bag', help='bag folder (default: bags/main_<time>)')
     parser.add_argument('--report', help='report folder (default: <bag>_report)')
+    parser.add_argument('--domain-id', type=int,
+                        help='ROS_DOMAIN_ID of the run (default: a free one of 215-232, '
+                             'reserved for the run)')
     parser.add_argument('--static-model', default='paper',
                         help="the allocator's static model: 'paper' (21 DOF, de Bruijn 2016), "
                              "'atlas' (24 DOF, C2-C1 and C1-C0 apart) or a .npz file")
     args = parser.parse_args(argv)
+    from neck_bringup.dds import reserve_domain
+    if args.domain_id is None:
+        try:
+            domain, reservation = reserve_domain()  # held until the process ends
+        except RuntimeError as error:
+            print(f'main_job: error: {error}', file=sys.stderr)
+            return 2
+    else:
+        domain, reservation = args.domain_id, None
+    os.environ['ROS_DOMAIN_ID'] = str(domain)
+    print(f'main_job: ROS_DOMAIN_ID={domain}'
+          + (' (reserved for this run)' if reservation is not None else ''), flush=True)
     stamp = datetime.datetime.now().strftime('%Y%m%d_%H%M%S')
     bag = pathlib.Path(args.bag or REPO / 'bags' / f'main_{stamp}').resolve()
     report = pathlib.Path(args.report or f'{bag}_report').resolve()
@@ -279,7 +405,9 @@ def main(argv=None):
     except bag_tools.BagError as error:
         print(f'main_job: {error}', file=sys.stderr)
         return 1
-    text = write_report(report, rows, complete, protocol.stem, times, args.static_model)
+    text = write_report(report, rows, complete, protocol.stem, times, args.static_model,
+                        facts=provenance(protocol, static_file, bag), trips=round_trip(tee.lines),
+                        bag=bag)
     print(text)
     print(f'main_job: report in {report}')
     lost = [row for row in complete if not row[3]]

@@ -24,7 +24,8 @@ import time
 from builtin_interfaces.msg import Time
 from neck_bringup.bag_tools import BagError, BagWriter, FLUSH_PERIOD_S, offered_qos
 from neck_msgs.msg import RecorderStatus
-from neck_sim.node_support import init_with_stop_flag
+from neck_sim.node_support import (DuplicateNodeError, EXIT_DUPLICATE, init_with_stop_flag,
+                                   refuse_duplicate_name)
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 import rclpy
 from rclpy.clock import Clock, ClockType
@@ -65,9 +66,11 @@ def message_class(type_name):
 class Recorder(Node):
     """Subscribe to the configured topics (or all) and write every message to a bag."""
 
-    def __init__(self, node_name='recorder'):
+    DEFAULT_NAME = 'recorder'
+
+    def __init__(self, node_name=None):
         """Declare parameters, open the bag and subscribe."""
-        super().__init__(node_name)
+        super().__init__(node_name or self.DEFAULT_NAME)
         self.declare_parameter('output', 'bags/recording', ParameterDescriptor(
             description='bag folder to create (must not exist)', read_only=True))
         self.declare_parameter('storage', 'sqlite3', ParameterDescriptor(
@@ -223,6 +226,11 @@ def run_recording_node(node_class, args=None):
     stop = init_with_stop_flag(args)
     node = None
     try:
+        try:
+            refuse_duplicate_name(node_class.DEFAULT_NAME, args=args)
+        except DuplicateNodeError as error:  # before the node exists: no bag is created
+            print(f'recorder: error: {error}', flush=True)
+            raise SystemExit(EXIT_DUPLICATE)
         node = node_class()
         executor = SingleThreadedExecutor()
         executor.add_node(node)

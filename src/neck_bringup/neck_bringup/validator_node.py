@@ -38,9 +38,11 @@ LOSSLESS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
 class Validator(Recorder):
     """Record the run and compare steady-state head loads with the static model."""
 
+    DEFAULT_NAME = 'validator'
+
     def __init__(self):
         """Declare the validation parameters on top of the recorder's."""
-        super().__init__('validator')
+        super().__init__(self.DEFAULT_NAME)
         self.declare_parameter('static_model_file', str(STATIC_MODEL_FILE), ParameterDescriptor(
             description='static model .npz the allocator uses', read_only=True))
         self.declare_parameter('tolerance', 0.05, ParameterDescriptor(

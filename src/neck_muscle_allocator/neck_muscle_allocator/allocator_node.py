@@ -55,9 +55,11 @@ def parse_caps(entries):
 class AllocatorNode(Node):
     """Thin ROS wrapper around MuscleAllocator."""
 
+    DEFAULT_NAME = 'neck_muscle_allocator'
+
     def __init__(self):
         """Declare the parameters, load the static model, set up topics and the service."""
-        super().__init__('neck_muscle_allocator')
+        super().__init__(self.DEFAULT_NAME)
         self.declare_parameter('static_model_file', str(STATIC_MODEL_FILE), ParameterDescriptor(
             description='static model .npz (python -m neck_muscle_allocator.static_model)',
             read_only=True))
@@ -243,4 +245,4 @@ class AllocatorNode(Node):
 def main(args=None):
     """Run the allocator node until SIGINT/SIGTERM."""
     return spin_until_shutdown(AllocatorNode, args=args, on_exit=AllocatorNode.report,
-                               threads=2)
+                               threads=2, name=AllocatorNode.DEFAULT_NAME)

@@ -6,6 +6,7 @@ The Jazzy main() idiom, and the message conversions: wrenches as [fx, fy, fz, mx
 """
 
 import signal
+import sys
 import time
 
 from builtin_interfaces.msg import Time
@@ -70,6 +71,72 @@ def init_with_stop_flag(args=None):
     return stop
 
 
+# [s] how long a starting node looks for another node of its name before it runs: discovery
+# announces every 1 s (config/dds/fastdds_loopback.xml), so 1.5 s sees a running twin.
+DUPLICATE_CHECK_S = 1.5
+EXIT_DUPLICATE = 2
+
+
+class DuplicateNodeError(RuntimeError):
+    """Another node with this node's fully qualified name runs in the same domain."""
+
+
+def resolved_node_name(default_name, default_namespace='/', args=None):
+    """
+    Return (name, namespace) a node will have after the command line's remaps.
+
+    Reads `-r`/`--remap` rules `__node:=NAME` (also `__name`) and `__ns:=/NS` after
+    --ros-args in `args` (default sys.argv), as rcl applies them to every node.
+    """
+    argv = sys.argv if args is None else list(args)
+    name, namespace = default_name, default_namespace
+    in_ros_args = False
+    tokens = iter(argv)
+    for token in tokens:
+        if token == '--ros-args':
+            in_ros_args = True
+        elif token == '--':
+            in_ros_args = False
+        elif in_ros_args and token in ('-r', '--remap'):
+            target, _, value = next(tokens, '').rpartition(':=')
+            node_prefix, _, key = target.rpartition(':')
+            if node_prefix and node_prefix != default_name:
+                continue  # a rule for another node
+            if key in ('__node', '__name'):
+                name = value
+            elif key == '__ns':
+                namespace = value if value.startswith('/') else '/' + value
+    return name, namespace
+
+
+def refuse_duplicate_name(default_name, args=None, window_s=DUPLICATE_CHECK_S):
+    """
+    Raise DuplicateNodeError if a node of the (remapped) name already runs; call after init.
+
+    Looks for `window_s` [s] through a hidden probe node that ignores the global remaps,
+    before the node itself exists: the node becomes visible only after its check passed, so
+    a running node is never stopped by a newcomer, only the newcomer refuses.
+    """
+    import os
+
+    import rclpy
+    name, namespace = resolved_node_name(default_name, args=args)
+    full_name = namespace.rstrip('/') + '/' + name
+    probe = rclpy.create_node(f'_startup_check_{os.getpid()}', use_global_arguments=False,
+                              start_parameter_services=False, enable_rosout=False)
+    try:
+        deadline = time.monotonic() + window_s
+        while time.monotonic() < deadline:
+            if (name, namespace) in probe.get_node_names_and_namespaces():
+                raise DuplicateNodeError(
+                    f'a node named {full_name} is already running in ROS_DOMAIN_ID='
+                    f'{os.environ.get("ROS_DOMAIN_ID", "0")}; not starting a second one (name '
+                    'this one differently: --ros-args -r __node:=NAME or -r __ns:=/NAMESPACE)')
+            time.sleep(0.05)
+    finally:
+        probe.destroy_node()
+
+
 def wait_for_acknowledgements(node, timeout_s=ACK_TIMEOUT_S):
     """
     Wait until every reliable subscriber acknowledged what `node` published, <= timeout_s.
@@ -86,7 +153,7 @@ def wait_for_acknowledgements(node, timeout_s=ACK_TIMEOUT_S):
     return unacknowledged
 
 
-def spin_until_shutdown(node_factory, args=None, on_exit=None, threads=1):
+def spin_until_shutdown(node_factory, args=None, on_exit=None, threads=1, name=None):
     """
     Create the node, spin until SIGINT/SIGTERM, flush its publishers, then shut down.
 
@@ -97,11 +164,19 @@ def spin_until_shutdown(node_factory, args=None, on_exit=None, threads=1):
     spinning (for final reports); threads: more than 1 spins a MultiThreadedExecutor, so that
     callbacks of different callback groups run side by side (the allocator's MVC service
     beside its loads); on a stop it waits at most STOP_WAIT_S for callbacks still running.
+    name: the node's default name; given, a node of that (remapped) name already running
+    makes this one refuse to start: EXIT_DUPLICATE (2), nothing created or published.
     Returns 0 so console scripts exit cleanly.
     """
     stop = init_with_stop_flag(args)
     node = None
     try:
+        if name is not None:
+            try:
+                refuse_duplicate_name(name, args=args)
+            except DuplicateNodeError as error:
+                print(f'[FATAL] {error}', file=sys.stderr, flush=True)
+                return EXIT_DUPLICATE
         node = node_factory()
         executor = (MultiThreadedExecutor(num_threads=threads) if threads > 1
                     else SingleThreadedExecutor())

@@ -41,9 +41,11 @@ MAX_STEPS_PER_REQUEST = 2000
 class SimNode(Node):
     """Step the dynamic neck at a real-time factor, publish its state and head load."""
 
+    DEFAULT_NAME = 'neck_simulator'
+
     def __init__(self):
         """Declare parameters, build the model, set up topics, services and the loop."""
-        super().__init__('neck_simulator')
+        super().__init__(self.DEFAULT_NAME)
         # Ranges in the descriptors: `ros2 param set` and parameter files outside them are
         # refused by rclpy itself.
         self.declare_parameter('timestep', 1e-3, ParameterDescriptor(
@@ -80,6 +82,9 @@ class SimNode(Node):
                           '/neck/sim_events': 0}
         self.refused = 0
         self.resets = 0
+        # /clock never goes backwards: a reset restarts the physics at t = 0 but the
+        # published time continues (every other node runs on use_sim_time).
+        self._clock_offset = 0.0
         self.joint_pub = self.create_publisher(JointState, '/joint_states', LOSSLESS)
         self.wrench_pub = self.create_publisher(WrenchStamped, '/neck/head_wrench', LOSSLESS)
         self.clock_pub = self.create_publisher(Clock, '/clock', LOSSLESS)
@@ -129,7 +134,7 @@ class SimNode(Node):
             self.get_logger().error(text)
         else:
             self.get_logger().info(text)
-        self.event_pub.publish(String(data=f't={self.sim.time:.4f} {text}'))
+        self.event_pub.publish(String(data=f't={self.clock_time:.4f} {text}'))
         self.published['/neck/sim_events'] += 1
 
     def _on_activations(self, msg):
@@ -148,7 +153,13 @@ class SimNode(Node):
             self.refused += 1
             self._event(f'activations refused: {error}', error=True)
 
+    @property
+    def clock_time(self):
+        """Return the published simulated time [s]: physics time plus earlier runs."""
+        return self._clock_offset + self.sim.time
+
     def _reset(self, why):
+        self._clock_offset += self.sim.time + self.sim.model.opt.timestep
         self.sim.reset()
         self.sim.set_fixture(self.mode == 'isometric')
         self.resets += 1
@@ -181,7 +192,7 @@ class SimNode(Node):
             self._last_report = now
 
     def _publish(self):
-        stamp = to_time(self.sim.time)
+        stamp = to_time(self.clock_time)
         self.clock_pub.publish(Clock(clock=stamp))
         state = JointState()
         state.header.stamp = stamp
@@ -202,18 +213,20 @@ class SimNode(Node):
 
     def _on_pause(self, _request, response):
         self.paused = True
-        response.success, response.message = True, f'paused at t = {self.sim.time:.4f} s'
+        response.success, response.message = True, f'paused at t = {self.clock_time:.4f} s'
         return response
 
     def _on_resume(self, _request, response):
         self.paused = False
         self._wall_start, self._sim_start = time.monotonic(), self.sim.time
-        response.success, response.message = True, f'resumed at t = {self.sim.time:.4f} s'
+        response.success, response.message = True, f'resumed at t = {self.clock_time:.4f} s'
         return response
 
     def _on_reset(self, _request, response):
         self._reset('requested')
-        response.success, response.message = True, 'reset to the neutral posture, t = 0'
+        response.success, response.message = True, (
+            f'reset to the neutral posture; simulated time continues at t = '
+            f'{self.clock_time:.4f} s')
         return response
 
     def _on_step(self, request, response):
@@ -225,16 +238,17 @@ class SimNode(Node):
             self._advance(int(request.steps))
             self._publish()
             response.success, response.message = True, f'{request.steps} steps'
-        response.time = self.sim.time
+        response.time = self.clock_time
         return response
 
     def report(self):
         """Print the published counts (for bag completeness checks) and refusals."""
         print('neck_simulator: published ' + json.dumps(self.published, sort_keys=True)
-              + f' refused {self.refused} resets {self.resets} t {self.sim.time:.3f}',
+              + f' refused {self.refused} resets {self.resets} t {self.clock_time:.3f}',
               flush=True)
 
 
 def main(args=None):
     """Run the simulation node until SIGINT/SIGTERM."""
-    return spin_until_shutdown(SimNode, args=args, on_exit=SimNode.report)
+    return spin_until_shutdown(SimNode, args=args, on_exit=SimNode.report,
+                               name=SimNode.DEFAULT_NAME)
