@@ -1,7 +1,7 @@
 # Bag recorder (neck_bringup recorder). `output` is set per run by the main job.
-recorder:
+/**/recorder:
   ros__parameters:
     output: bags/recording
     storage: sqlite3          # sqlite3 or mcap
     topics:                   # "name:pkg/msg/Type"; an empty list records every topic seen
-      - /neck/muscle_activations:neck_msgs/msg/MuscleActivations
+      - muscle_activations:neck_msgs/msg/MuscleActivations   # relative: /neck/...

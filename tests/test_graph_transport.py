@@ -69,7 +69,7 @@ def test_runner_reports_a_node_that_died(domain_id, tmp_path, processes):
     graph = tmp_path / 'graph.yaml'
     params = tmp_path / 'params.yaml'
     # A negative rate makes the talker raise at start-up: a real crash, not a simulated one.
-    params.write_text('talker:\n  ros__parameters:\n    rate: -1.0\n')
+    params.write_text('/**/talker:\n  ros__parameters:\n    rate: -1.0\n')
     graph.write_text('nodes:\n'
                      '  - {name: talker, package: neck_bringup, executable: demo_talker,\n'
                      '     parameters: [params.yaml]}\n'

@@ -48,32 +48,33 @@ def simulator(domain_id, processes):
 
 def test_paused_simulator_steps_deterministically(simulator, probe):
     """step(100) twice from reset: the same joint state, 100 dt later; time never rewinds."""
-    probe.subscribe('/joint_states', JointState, QOS)
+    probe.subscribe('/neck/joint_states', JointState, QOS)
     states = []
     for _ in range(2):
-        before = len(probe.received['/joint_states'])
-        assert call(probe, Trigger, '/neck_simulator/reset', Trigger.Request()).success
-        at_reset = probe.wait_for('/joint_states', before + 1)[-1].header.stamp
+        before = len(probe.received['/neck/joint_states'])
+        assert call(probe, Trigger, '/neck/neck_simulator/reset', Trigger.Request()).success
+        at_reset = probe.wait_for('/neck/joint_states', before + 1)[-1].header.stamp
         reset_time = at_reset.sec + 1e-9 * at_reset.nanosec
-        before = len(probe.received['/joint_states'])
-        response = call(probe, StepSimulation, '/neck_simulator/step',
+        before = len(probe.received['/neck/joint_states'])
+        response = call(probe, StepSimulation, '/neck/neck_simulator/step',
                         StepSimulation.Request(steps=100))
         assert response.success and response.time == pytest.approx(reset_time + 0.1)
-        messages = probe.wait_for('/joint_states', before + 1)
+        messages = probe.wait_for('/neck/joint_states', before + 1)
         states.append(list(messages[-1].position))
         assert len(messages[-1].name) == 48
     stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
-              for m in probe.received['/joint_states']]
+              for m in probe.received['/neck/joint_states']]
     assert states[0] == states[1]
     assert all(later > earlier for earlier, later in zip(stamps, stamps[1:])), \
         'simulated time went backwards across a reset'
-    bad = call(probe, StepSimulation, '/neck_simulator/step', StepSimulation.Request(steps=0))
+    bad = call(probe, StepSimulation, '/neck/neck_simulator/step',
+               StepSimulation.Request(steps=0))
     assert not bad.success
     # 2^31 - 1 steps would block the node for weeks: refused, and the node still answers.
-    huge = call(probe, StepSimulation, '/neck_simulator/step',
+    huge = call(probe, StepSimulation, '/neck/neck_simulator/step',
                 StepSimulation.Request(steps=2**31 - 1))
     assert not huge.success and 'steps must be in' in huge.message
-    assert call(probe, Trigger, '/neck_simulator/reset', Trigger.Request()).success
+    assert call(probe, Trigger, '/neck/neck_simulator/reset', Trigger.Request()).success
 
 
 @pytest.fixture
@@ -95,7 +96,7 @@ def _load(fx, fy=0.0, mz=0.0, frame='head_cog'):
 def _set(probe, name, kind, **value):
     request = SetParameters.Request()
     request.parameters = [Parameter(name=name, value=ParameterValue(type=kind, **value))]
-    return call(probe, SetParameters, '/neck_muscle_allocator/set_parameters',
+    return call(probe, SetParameters, '/neck/neck_muscle_allocator/set_parameters',
                 request).results[0]
 
 

@@ -46,18 +46,19 @@ def graph(domain_id, processes):
 def test_a_user_session(domain_id, graph, tmp_path):
     """Every verb the README shows, with the outputs a ROS user expects."""
     code, out = ros2(domain_id, 'node', 'list')
-    assert code == 0 and '/neck_simulator' in out and '/neck_muscle_allocator' in out, out
+    assert code == 0 and '/neck/neck_simulator' in out, out
+    assert '/neck/neck_muscle_allocator' in out, out
     code, out = ros2(domain_id, 'topic', 'list', '-t')
     assert '/clock [rosgraph_msgs/msg/Clock]' in out and '/neck/head_wrench' in out, out
     code, out = ros2(domain_id, 'topic', 'echo', '/neck/head_wrench', '--once')
     assert code == 0 and out.count('---') == 1 and 'frame_id: head_cog' in out, out
-    code, out = ros2(domain_id, 'param', 'get', '/neck_simulator', 'timestep')
+    code, out = ros2(domain_id, 'param', 'get', '/neck/neck_simulator', 'timestep')
     assert code == 0 and out.startswith('Double value is: 0.001'), out
-    code, out = ros2(domain_id, 'param', 'set', '/neck_simulator', 'real_time_factor', '2.0')
+    code, out = ros2(domain_id, 'param', 'set', '/neck/neck_simulator', 'real_time_factor', '2.0')
     assert code == 0 and 'Set parameter successful' in out, out
-    code, out = ros2(domain_id, 'param', 'set', '/neck_simulator', 'real_time_factor', '1000.0')
+    code, out = ros2(domain_id, 'param', 'set', '/neck/neck_simulator', 'real_time_factor', '1000.0')
     assert code == 1 and 'out of range' in out, out
-    code, out = ros2(domain_id, 'param', 'describe', '/neck_simulator', 'timestep')
+    code, out = ros2(domain_id, 'param', 'describe', '/neck/neck_simulator', 'timestep')
     assert 'Min value: 1e-05' in out and 'Read only: true' in out, out
     code, out = ros2(domain_id, 'service', 'call', '/neck/compute_mvc',
                      'neck_msgs/srv/ComputeMvc', '{direction: {force: {x: -1.0}}}')
@@ -118,11 +119,15 @@ def test_a_second_node_of_the_same_name_is_refused(domain_id, processes):
     second = ManagedProcess([ROS2, 'run', 'neck_sim', 'simulator'],
                             ros_environment(domain_id), 'second')
     processes.append(second)
-    assert second.process.wait(timeout=60) == 2, second.output
-    assert 'a node named /neck_simulator is already running' in second.output
+    try:
+        code = second.process.wait(timeout=60)
+    except subprocess.TimeoutExpired:
+        code = None
+    assert code == 2, second.output
+    assert 'a node named /neck/neck_simulator is already running' in second.output
     assert first.process.poll() is None
     code, out = ros2(domain_id, 'node', 'list')
-    assert out.split().count('/neck_simulator') == 1, out
+    assert out.split().count('/neck/neck_simulator') == 1, out
     # Under another name it may run beside the first.
     renamed = ManagedProcess([ROS2, 'run', 'neck_sim', 'simulator', '--ros-args', '-r',
                               '__node:=neck_simulator_2', '-p', 'start_paused:=true'],
@@ -130,3 +135,32 @@ def test_a_second_node_of_the_same_name_is_refused(domain_id, processes):
     processes.append(renamed)
     renamed.wait_for_line(r'258 muscles')
     assert renamed.process.poll() is None
+
+
+def test_two_necks_in_two_namespaces(domain_id, processes):
+    """Allocators in /neck and /neck2 side by side: each answers its own loads only."""
+    import math
+    for namespace in ('/neck', '/neck2'):
+        allocator = ManagedProcess([ROS2, 'run', 'neck_muscle_allocator', 'allocator',
+                                    '--ros-args', '-r', f'__ns:={namespace}'],
+                                   ros_environment(domain_id), f'allocator{namespace}')
+        processes.append(allocator)
+        allocator.wait_for_line(r'listening on ' + namespace + '/desired_head_load')
+    code, out = ros2(domain_id, 'node', 'list')
+    assert '/neck/neck_muscle_allocator' in out and '/neck2/neck_muscle_allocator' in out, out
+    echoes = {ns: ManagedProcess([ROS2, 'topic', 'echo', f'{ns}/muscle_activations',
+                                  'neck_msgs/msg/MuscleActivations', '--field',
+                                  'feasible_scale'], ros_environment(domain_id), f'echo{ns}')
+              for ns in ('/neck', '/neck2')}
+    processes.extend(echoes.values())
+    # 10x beyond strength on /neck2 only: INFEASIBLE with a scale < 0.2 there, nothing on /neck.
+    code, out = ros2(domain_id, 'topic', 'pub', '-t', '6', '-r', '1', '-w', '5',
+                     '/neck2/desired_head_load', 'geometry_msgs/msg/WrenchStamped',
+                     '{header: {frame_id: head_cog}, wrench: {force: {x: 2000.0}}}')
+    assert code == 0, out
+    line = echoes['/neck2'].wait_for_line(r'^(0\.\d+)$')
+    assert 0.0 < float(line.group(1)) < 0.2 and not math.isnan(float(line.group(1)))
+    for echo in echoes.values():
+        echo.stop()
+    assert not [x for x in echoes['/neck'].lines if x.strip() and x != '---'], \
+        echoes['/neck'].output

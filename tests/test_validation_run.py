@@ -46,7 +46,7 @@ def test_run_completes_and_bag_is_complete(run):
     assert code == 0, output[-3000:]
     rows = main_job.completeness(bag, output.splitlines())
     topics = {row[0] for row in rows}
-    assert {'/clock', '/joint_states', '/neck/head_wrench', '/neck/muscle_activations',
+    assert {'/clock', '/neck/joint_states', '/neck/head_wrench', '/neck/muscle_activations',
             '/neck/desired_head_load', '/neck/steady_state_comparison'} <= topics
     assert all(row[3] for row in rows), rows
 

@@ -9,13 +9,14 @@ uses, logs every refused message with its reason, and reports counts when it sto
 import math
 
 from neck_msgs.msg import MuscleActivations
+from neck_sim import interface
 from neck_sim.checks import activation_vector, InputError
 from neck_sim.node_support import spin_until_shutdown
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-TOPIC = '/neck/muscle_activations'
+TOPIC = interface.MUSCLE_ACTIVATIONS
 RELIABLE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                       reliability=ReliabilityPolicy.RELIABLE)
 
@@ -30,7 +31,7 @@ class DemoTalker(Node):
 
     def __init__(self):
         """Declare parameters and start the publishing timer."""
-        super().__init__('demo_talker')
+        super().__init__('demo_talker', namespace=interface.DEFAULT_NAMESPACE)
         self.declare_parameter('rate', 20.0, ParameterDescriptor(
             description='[Hz] publishing rate', read_only=True))
         self.declare_parameter('segment_count', 258, ParameterDescriptor(
@@ -74,7 +75,7 @@ class DemoListener(Node):
 
     def __init__(self):
         """Declare parameters and subscribe."""
-        super().__init__('demo_listener')
+        super().__init__('demo_listener', namespace=interface.DEFAULT_NAMESPACE)
         self.declare_parameter('segment_count', 258, ParameterDescriptor(
             description='number of segments the model has', read_only=True))
         self.names = demo_segment_names(self.get_parameter('segment_count').value)

@@ -23,26 +23,25 @@ from neck_bringup.experiment import clock_jump, load_protocol, ProtocolError
 from neck_msgs.msg import MuscleActivations, RecorderStatus
 from neck_msgs.srv import ComputeMvc
 from neck_muscle_allocator.allocator import MVC_DIRECTIONS
-from neck_sim.node_support import (DuplicateNodeError, EXIT_DUPLICATE, refuse_duplicate_name,
+from neck_sim import interface
+from neck_sim.node_support import (DuplicateNodeError, EXIT_DUPLICATE, LOSSLESS,
+                                   refuse_duplicate_name,
                                    wait_for_acknowledgements)
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-LOSSLESS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
-                      reliability=ReliabilityPolicy.RELIABLE)
 STARTUP_TIMEOUT = 60.0  # [s] wall clock
 # Publishers the recorder must have matched before the run starts (a message published
 # before the match would never reach the bag): the simulator's three streams, the
 # allocator and this node on /neck/muscle_activations, this node's loads and labels.
-REQUIRED_PUBLISHERS = {'/clock': 1, '/joint_states': 1, '/neck/head_wrench': 1,
-                       '/neck/muscle_activations': 2, '/neck/desired_head_load': 1,
-                       '/neck/experiment_step': 1}
+REQUIRED_PUBLISHERS = {interface.CLOCK: 1, interface.JOINT_STATES: 1, interface.HEAD_WRENCH: 1,
+                       interface.MUSCLE_ACTIVATIONS: 2, interface.DESIRED_HEAD_LOAD: 1,
+                       interface.EXPERIMENT_STEP: 1}
 
 
 class ExperimentRunner(Node):
@@ -50,11 +49,12 @@ class ExperimentRunner(Node):
 
     def __init__(self):
         """Load the protocol and create the clients and publishers."""
-        super().__init__('experiment')
+        super().__init__(interface.EXPERIMENT, namespace=interface.DEFAULT_NAMESPACE)
         self.declare_parameter('protocol_file', '', ParameterDescriptor(
             description='protocol YAML (neck_bringup.experiment)', read_only=True))
-        self.declare_parameter('simulator', '/neck_simulator', ParameterDescriptor(
-            description='name of the simulator node (its ~/resume and ~/pause)',
+        self.declare_parameter('simulator', interface.SIMULATOR, ParameterDescriptor(
+            description='name of the simulator node (its ~/resume and ~/pause), relative to '
+                        "this node's namespace",
             read_only=True))
         self.declare_parameter('recorder', 'validator', ParameterDescriptor(
             description='node that records the bag; the run starts when it is up',
@@ -69,16 +69,19 @@ class ExperimentRunner(Node):
         simulator = self.get_parameter('simulator').value
         self.resume = self.create_client(Trigger, f'{simulator}/resume')
         self.pause = self.create_client(Trigger, f'{simulator}/pause')
-        self.mvc = self.create_client(ComputeMvc, '/neck/compute_mvc')
-        self.load_pub = self.create_publisher(WrenchStamped, '/neck/desired_head_load',
+        self.mvc = self.create_client(ComputeMvc, interface.COMPUTE_MVC)
+        self.load_pub = self.create_publisher(WrenchStamped, interface.DESIRED_HEAD_LOAD,
                                               LOSSLESS)
-        self.step_pub = self.create_publisher(String, '/neck/experiment_step', LOSSLESS)
-        self.bad_pub = self.create_publisher(MuscleActivations, '/neck/muscle_activations',
+        self.step_pub = self.create_publisher(String, interface.EXPERIMENT_STEP, LOSSLESS)
+        self.bad_pub = self.create_publisher(MuscleActivations, interface.MUSCLE_ACTIVATIONS,
                                              LOSSLESS)
-        self.published = {'/neck/desired_head_load': 0, '/neck/experiment_step': 0,
-                          '/neck/muscle_activations': 0}
-        self.create_subscription(Clock, '/clock', self._on_clock, LOSSLESS)
-        self.create_subscription(MuscleActivations, '/neck/muscle_activations',
+        # Counts per resolved topic name (as in the bag).
+        self.published = {p.topic_name: 0 for p in (self.load_pub, self.step_pub,
+                                                    self.bad_pub)}
+        self.required_publishers = {self.resolve_topic_name(topic): count
+                                    for topic, count in REQUIRED_PUBLISHERS.items()}
+        self.create_subscription(Clock, interface.CLOCK, self._on_clock, LOSSLESS)
+        self.create_subscription(MuscleActivations, interface.MUSCLE_ACTIVATIONS,
                                  self._on_answer, LOSSLESS)
         self.now = None
         self.refused_clocks = 0
@@ -91,7 +94,7 @@ class ExperimentRunner(Node):
         self.round_trips = []  # [s]
         self.recorder_status = None
         self.recorder_error = ''
-        self.create_subscription(RecorderStatus, '/neck/recorder_status', self._on_status, 10)
+        self.create_subscription(RecorderStatus, interface.RECORDER_STATUS, self._on_status, 10)
         self.index = -1
         self.step_end = None
         self.burst_left = 0
@@ -112,7 +115,7 @@ class ExperimentRunner(Node):
         if self.recorder_status is None:
             return False
         return all(self.recorder_status.get(topic, 0) >= count
-                   for topic, count in REQUIRED_PUBLISHERS.items()
+                   for topic, count in self.required_publishers.items()
                    if topic in self.recorder_status)
 
     def wait_ready(self, executor):
@@ -170,7 +173,7 @@ class ExperimentRunner(Node):
             float(v) for v in load)
         self.sent_at.setdefault((stamp.sec, stamp.nanosec), time.monotonic())
         self.load_pub.publish(msg)
-        self.published['/neck/desired_head_load'] += 1
+        self.published[self.load_pub.topic_name] += 1
 
     def _on_clock(self, msg):
         if self.done or self.protocol is None:
@@ -236,7 +239,7 @@ class ExperimentRunner(Node):
         if self.settle_due:
             self.settle_due = False
             self.step_pub.publish(String(data='settle'))
-            self.published['/neck/experiment_step'] += 1
+            self.published[self.step_pub.topic_name] += 1
             self._request(executor, [0.0] * 6)
             return
         if not self.step_due:
@@ -249,7 +252,7 @@ class ExperimentRunner(Node):
         step = self.protocol.steps[self.index]
         self.step_end = self.now + step.hold
         self.step_pub.publish(String(data=step.label))
-        self.published['/neck/experiment_step'] += 1
+        self.published[self.step_pub.topic_name] += 1
         print(f'experiment: [{self.index + 1}/{len(self.protocol.steps)}] t = {self.now:.2f} s '
               f'{step.label}', flush=True)
         if step.bad_activations:
@@ -259,7 +262,7 @@ class ExperimentRunner(Node):
             bad.activation = [0.1] * step.bad_activations
             bad.force = [0.0] * step.bad_activations
             self.bad_pub.publish(bad)
-            self.published['/neck/muscle_activations'] += 1
+            self.published[self.bad_pub.topic_name] += 1
         if step.load is not None:
             if step.burst > 1:
                 self._publish_load(step.load, self.last_clock)
@@ -270,7 +273,7 @@ class ExperimentRunner(Node):
     def finish(self, executor):
         """Wait for the allocator to answer every load, pause the simulator, print counts."""
         deadline = time.monotonic() + 30.0
-        loads = self.published['/neck/desired_head_load']
+        loads = self.published[self.load_pub.topic_name]
         while self.answers < loads and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
         self._call(executor, self.pause)
@@ -290,7 +293,7 @@ def main(args=None):
     node = None
     code = 0
     try:
-        refuse_duplicate_name('experiment', args=args)
+        refuse_duplicate_name(interface.EXPERIMENT, args=args)
         node = ExperimentRunner()
         executor = SingleThreadedExecutor()
         executor.add_node(node)

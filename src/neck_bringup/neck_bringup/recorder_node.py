@@ -24,6 +24,7 @@ import time
 from builtin_interfaces.msg import Time
 from neck_bringup.bag_tools import BagError, BagWriter, FLUSH_PERIOD_S, offered_qos
 from neck_msgs.msg import RecorderStatus
+from neck_sim import interface
 from neck_sim.node_support import (DuplicateNodeError, EXIT_DUPLICATE, init_with_stop_flag,
                                    refuse_duplicate_name)
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
@@ -34,9 +35,8 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 DRAIN_IDLE_S = 0.3
-STATUS_TOPIC = '/neck/recorder_status'
 STATUS_PERIOD_S = 0.2
-IGNORED_TOPICS = ('/rosout', '/parameter_events', STATUS_TOPIC)
+IGNORED_TOPICS = ('/rosout', '/parameter_events')
 MAX_ERROR_CHARS = 500
 # A drain ends at the latest this long after the stop, even if publishers are still sending.
 DRAIN_MAX_S = 2.0
@@ -66,11 +66,11 @@ def message_class(type_name):
 class Recorder(Node):
     """Subscribe to the configured topics (or all) and write every message to a bag."""
 
-    DEFAULT_NAME = 'recorder'
+    DEFAULT_NAME = interface.RECORDER
 
     def __init__(self, node_name=None):
         """Declare parameters, open the bag and subscribe."""
-        super().__init__(node_name or self.DEFAULT_NAME)
+        super().__init__(node_name or self.DEFAULT_NAME, namespace=interface.DEFAULT_NAMESPACE)
         self.declare_parameter('output', 'bags/recording', ParameterDescriptor(
             description='bag folder to create (must not exist)', read_only=True))
         self.declare_parameter('storage', 'sqlite3', ParameterDescriptor(
@@ -107,7 +107,7 @@ class Recorder(Node):
         # wait for all of them before anything is published (not recorded itself). A steady
         # clock: with use_sim_time the ROS clock stands still while the simulator is paused,
         # which is exactly when a run waits for this status.
-        self.status_pub = self.create_publisher(RecorderStatus, STATUS_TOPIC, 10)
+        self.status_pub = self.create_publisher(RecorderStatus, interface.RECORDER_STATUS, 10)
         self.create_timer(STATUS_PERIOD_S, self._publish_status,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         topics = [t for t in self.get_parameter('topics').value if t]
@@ -121,6 +121,9 @@ class Recorder(Node):
             self._discover()
 
     def _subscribe(self, topic, type_name, best_effort=False):
+        # Relative names (config/validation.yaml) are recorded under their resolved name, so
+        # a neck started in another namespace records its own topics.
+        topic = self.resolve_topic_name(topic)
         cls, full_name = message_class(type_name)
         if full_name not in self.bag.typestore.fielddefs:
             raise ValueError(f'message type {full_name} unknown to the bag writer')
@@ -138,7 +141,8 @@ class Recorder(Node):
 
     def _discover(self):
         for topic, types in self.get_topic_names_and_types():
-            if topic in self._recorded_topics or topic in IGNORED_TOPICS:
+            if (topic in self._recorded_topics or topic in IGNORED_TOPICS
+                    or topic == self.status_pub.topic_name):
                 continue
             publishers = self.get_publishers_info_by_topic(topic)
             best_effort = any(p.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT

@@ -65,6 +65,7 @@ class NodeSpec:
     respawn: bool = False
     required: bool = True
     exit_shuts_down: bool = False
+    rename: bool = True  # remap the node to `name` (graph files always name their nodes)
 
 
 def find_executable(package, executable, prefixes=None):
@@ -152,7 +153,9 @@ def check_parameter_file(path):
 
 def command_line(spec, executable):
     """Return the argv that starts `spec` with its name, parameter files and overrides."""
-    argv = [str(executable), *spec.arguments, '--ros-args', '-r', f'__node:={spec.name}']
+    argv = [str(executable), *spec.arguments, '--ros-args']
+    if spec.rename:  # otherwise the node keeps its own name, the key of config/*.yaml
+        argv += ['-r', f'__node:={spec.name}']
     for params in spec.parameters:
         argv += ['--params-file', params]
     for override in spec.param_overrides:
@@ -376,7 +379,8 @@ def parse_arguments(argv):
     node = sub.add_parser('node', help='start one node')
     node.add_argument('package')
     node.add_argument('executable')
-    node.add_argument('--name', help='node name (default: the executable name)')
+    node.add_argument('--name', help="node name (default: the node's own, e.g. "
+                      'neck_simulator, the key of config/*.yaml)')
     node.add_argument('--params', action='append', default=[], metavar='FILE',
                       help='ROS parameter file (repeatable)')
     node.add_argument('--param', action='append', default=[], metavar='NAME:=VALUE',
@@ -393,7 +397,8 @@ def main(argv=None):
     args = parse_arguments(sys.argv[1:] if argv is None else argv)
     try:
         if args.command == 'node':
-            specs = [NodeSpec(name=args.name or args.executable, package=args.package,
+            specs = [NodeSpec(name=args.name or args.executable, rename=bool(args.name),
+                              package=args.package,
                               executable=args.executable,
                               parameters=[str(pathlib.Path(p).resolve()) for p in args.params],
                               param_overrides=args.param, exit_shuts_down=True)]

@@ -19,26 +19,24 @@ from neck_bringup import validation
 from neck_bringup.recorder_node import Recorder, run_recording_node
 from neck_msgs.msg import MuscleActivations, SteadyStateComparison
 from neck_muscle_allocator.static_model import STATIC_MODEL_FILE, StaticModel
+from neck_sim import interface
 from neck_sim.checks import complete_activation_vector, InputError
-from neck_sim.node_support import (stamp_seconds, to_time, UNUSABLE, USABLE, vector_to_wrench,
-                                   wrench_to_vector)
+from neck_sim.node_support import (LOSSLESS, stamp_seconds, to_time, UNUSABLE, USABLE,
+                                   vector_to_wrench, wrench_to_vector)
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
 MAX_LABEL_CHARS = 80
 MAX_NOTE_CHARS = 500
 WRENCH_SOURCE_CHECK_S = 0.5
-LOSSLESS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
-                      reliability=ReliabilityPolicy.RELIABLE)
 
 
 class Validator(Recorder):
     """Record the run and compare steady-state head loads with the static model."""
 
-    DEFAULT_NAME = 'validator'
+    DEFAULT_NAME = interface.VALIDATOR
 
     def __init__(self):
         """Declare the validation parameters on top of the recorder's."""
@@ -48,7 +46,7 @@ class Validator(Recorder):
         self.declare_parameter('tolerance', 0.05, ParameterDescriptor(
             description='[-] pass threshold on the relative deviation along the request',
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1.0)]))
-        self.declare_parameter('simulator_node', 'neck_simulator', ParameterDescriptor(
+        self.declare_parameter('simulator_node', interface.SIMULATOR, ParameterDescriptor(
             description='name of the node whose /neck/head_wrench is compared; wrenches '
             'while any other node publishes there are flagged', read_only=True))
         self.declare_parameter('window', 0.1, ParameterDescriptor(
@@ -71,15 +69,16 @@ class Validator(Recorder):
         self.now = 0.0
         self.rejected_wrenches = 0
         self.answered_stamp = None  # header stamp of the last answer (= its request's stamp)
-        self.published = {'/neck/steady_state_comparison': 0}
         self.comparison_pub = self.create_publisher(
-            SteadyStateComparison, '/neck/steady_state_comparison', LOSSLESS)
-        self.create_subscription(String, '/neck/experiment_step', self._on_step, LOSSLESS)
-        self.create_subscription(WrenchStamped, '/neck/desired_head_load', self._on_request,
+            SteadyStateComparison, interface.STEADY_STATE_COMPARISON, LOSSLESS)
+        self.published = {self.comparison_pub.topic_name: 0}
+        self.create_subscription(String, interface.EXPERIMENT_STEP, self._on_step, LOSSLESS)
+        self.create_subscription(WrenchStamped, interface.DESIRED_HEAD_LOAD, self._on_request,
                                  LOSSLESS)
-        self.create_subscription(MuscleActivations, '/neck/muscle_activations',
+        self.create_subscription(MuscleActivations, interface.MUSCLE_ACTIVATIONS,
                                  self._on_activations, LOSSLESS)
-        self.create_subscription(WrenchStamped, '/neck/head_wrench', self._on_wrench, LOSSLESS)
+        self.wrench_subscription = self.create_subscription(
+            WrenchStamped, interface.HEAD_WRENCH, self._on_wrench, LOSSLESS)
         self.foreign_wrench_sources = []
         self.create_timer(WRENCH_SOURCE_CHECK_S, self._check_wrench_sources,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -88,11 +87,13 @@ class Validator(Recorder):
         """Remember the publishers of /neck/head_wrench that are not the simulator."""
         simulator = self.get_parameter('simulator_node').value
         foreign = sorted({f'{info.node_namespace.rstrip("/")}/{info.node_name}'
-                          for info in self.get_publishers_info_by_topic('/neck/head_wrench')
+                          for info in self.get_publishers_info_by_topic(
+                              self.wrench_subscription.topic_name)
                           if info.node_name != simulator})
         if foreign and foreign != self.foreign_wrench_sources:
-            self.get_logger().error('/neck/head_wrench has publishers other than the '
-                                    f'simulator: {", ".join(foreign)}; comparisons flagged')
+            self.get_logger().error(f'{self.wrench_subscription.topic_name} has publishers '
+                                    f'other than the simulator: {", ".join(foreign)}; '
+                                    'comparisons flagged')
         self.foreign_wrench_sources = foreign
 
     def _on_step(self, msg):
@@ -171,7 +172,7 @@ class Validator(Recorder):
                     f'; {note}')[:MAX_NOTE_CHARS]
         msg.note = note
         self.comparison_pub.publish(msg)
-        self.published['/neck/steady_state_comparison'] += 1
+        self.published[self.comparison_pub.topic_name] += 1
         self.get_logger().info(
             f'{self.label or "-"}: static {np.round(static, 2).tolist()} measured '
             f'{np.round(result.load, 2).tolist()} deviation {figures["relative_deviation"]:.2%}'

@@ -38,6 +38,7 @@ from scipy import sparse
 from scipy.optimize import linprog
 
 from neck_muscle_allocator.static_model import SCAPULAR_GROUPS  # noqa: I100
+from neck_sim import interface
 
 VARIANTS = {'full': None, 't1c7': slice(0, 3)}
 STATUS_OK = 'ok'
@@ -112,7 +113,7 @@ def load_vector(force, moment):
 # Frames a head load may be given in (header.frame_id), both with the T1 axes: 'head_cog'
 # (at the head COG, the allocator's own) and 't1' (at the T1 origin, the frame of
 # /joint_states). Anything else, the empty name included, is refused.
-LOAD_FRAMES = ('head_cog', 't1')
+LOAD_FRAMES = (interface.FRAME_HEAD_COG, interface.FRAME_T1)
 ECHO_LIMIT = 64  # characters of an input string repeated in an error message
 
 

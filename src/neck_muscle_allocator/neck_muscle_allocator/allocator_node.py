@@ -19,19 +19,14 @@ from neck_msgs.msg import MuscleActivations
 from neck_msgs.srv import ComputeMvc
 from neck_muscle_allocator import allocator
 from neck_muscle_allocator.static_model import STATIC_MODEL_FILE, StaticModel
-from neck_sim.node_support import spin_until_shutdown, vector_to_wrench, wrench_to_vector
+from neck_sim import interface
+from neck_sim.node_support import (LOSSLESS, spin_until_shutdown, vector_to_wrench,
+                                   wrench_to_vector)
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-LOAD_TOPIC = '/neck/desired_head_load'
-ACTIVATION_TOPIC = '/neck/muscle_activations'
-MVC_SERVICE = '/neck/compute_mvc'
-# Keep every request: a burst must not lose loads (each solve takes about a millisecond).
-LOSSLESS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
-                      reliability=ReliabilityPolicy.RELIABLE)
 LOAD_POLICIES = ('queue', 'keep_latest')
 STATUS_CODES = {allocator.STATUS_OK: MuscleActivations.STATUS_OK,
                 allocator.STATUS_INFEASIBLE: MuscleActivations.STATUS_INFEASIBLE,
@@ -55,11 +50,11 @@ def parse_caps(entries):
 class AllocatorNode(Node):
     """Thin ROS wrapper around MuscleAllocator."""
 
-    DEFAULT_NAME = 'neck_muscle_allocator'
+    DEFAULT_NAME = interface.ALLOCATOR
 
     def __init__(self):
         """Declare the parameters, load the static model, set up topics and the service."""
-        super().__init__(self.DEFAULT_NAME)
+        super().__init__(self.DEFAULT_NAME, namespace=interface.DEFAULT_NAMESPACE)
         self.declare_parameter('static_model_file', str(STATIC_MODEL_FILE), ParameterDescriptor(
             description='static model .npz (python -m neck_muscle_allocator.static_model)',
             read_only=True))
@@ -85,7 +80,8 @@ class AllocatorNode(Node):
         self.model = StaticModel.load(self.get_parameter('static_model_file').value)
         self.solver = self._make_solver({})
         self.add_on_set_parameters_callback(self._on_parameters)
-        self.publisher = self.create_publisher(MuscleActivations, ACTIVATION_TOPIC, LOSSLESS)
+        self.publisher = self.create_publisher(MuscleActivations, interface.MUSCLE_ACTIVATIONS,
+                                               LOSSLESS)
         # Loads and MVC requests in groups of their own, spun by two threads: a load is never
         # queued behind an MVC sweep (which builds its own MuscleAllocator, so the two share
         # only the read-only static model). Loads stay in order within their group.
@@ -98,16 +94,16 @@ class AllocatorNode(Node):
             # one and answers the older ones STATUS_SKIPPED at once.
             self._worker = threading.Thread(target=self._work, daemon=True)
             self._worker.start()
-        self.create_subscription(WrenchStamped, LOAD_TOPIC,
-                                 self._on_load if self.load_policy == 'queue'
-                                 else self._take_load, LOSSLESS,
-                                 callback_group=MutuallyExclusiveCallbackGroup())
-        self.create_service(ComputeMvc, MVC_SERVICE, self._on_mvc,
+        self.load_subscription = self.create_subscription(
+            WrenchStamped, interface.DESIRED_HEAD_LOAD,
+            self._on_load if self.load_policy == 'queue' else self._take_load, LOSSLESS,
+            callback_group=MutuallyExclusiveCallbackGroup())
+        self.create_service(ComputeMvc, interface.COMPUTE_MVC, self._on_mvc,
                             callback_group=MutuallyExclusiveCallbackGroup())
         self.answered = 0
         self.get_logger().info(
             f'static model {self.model.model_hash[:12]}: {len(self.model.muscle_names)} '
-            f'segments, variant {self.solver.variant}; listening on {LOAD_TOPIC}')
+            f'segments, variant {self.solver.variant}; listening on {self.load_subscription.topic_name}')
 
     def _settings(self, overrides):
         values = {name: self.get_parameter(name).value
@@ -210,7 +206,7 @@ class AllocatorNode(Node):
         """Print the published count (for bag completeness checks) and the skipped loads."""
         self.stop_worker()
         print('neck_muscle_allocator: published '
-              + json.dumps({ACTIVATION_TOPIC: self.answered}), flush=True)
+              + json.dumps({self.publisher.topic_name: self.answered}), flush=True)
         if self.load_policy == 'keep_latest':
             print(f'neck_muscle_allocator: {self.skipped} loads skipped (keep_latest)',
                   flush=True)

@@ -12,13 +12,19 @@ import time
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Wrench
 from neck_msgs.msg import MuscleActivations
+from neck_sim import interface
 import numpy as np
 import rclpy
 from rclpy.duration import Duration
 from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor,
                              SingleThreadedExecutor)
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+# The QoS of every stream of the graph: reliable with a deep history, so that a burst (the
+# experiment's 1000 loads) or a slow reader does not drop samples a recording must hold.
+LOSSLESS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
+                      reliability=ReliabilityPolicy.RELIABLE)
 # [s] how long a stopping node waits, in total over its publishers, for subscribers to
 # acknowledge what it sent: on loopback a live recorder acknowledges within milliseconds, so
 # this only bounds what a dead peer costs.
@@ -72,8 +78,9 @@ def init_with_stop_flag(args=None):
 
 
 # [s] how long a starting node looks for another node of its name before it runs: discovery
-# announces every 1 s (config/dds/fastdds_loopback.xml), so 1.5 s sees a running twin.
-DUPLICATE_CHECK_S = 1.5
+# announces every 1 s (config/dds/fastdds_loopback.xml); a joining participant found the
+# graph within 1.3 s on an idle machine, later on a loaded one (tests), hence 2.5 s.
+DUPLICATE_CHECK_S = 2.5
 EXIT_DUPLICATE = 2
 
 
@@ -109,7 +116,8 @@ def resolved_node_name(default_name, default_namespace='/', args=None):
     return name, namespace
 
 
-def refuse_duplicate_name(default_name, args=None, window_s=DUPLICATE_CHECK_S):
+def refuse_duplicate_name(default_name, args=None, window_s=DUPLICATE_CHECK_S,
+                          default_namespace='/' + interface.DEFAULT_NAMESPACE):
     """
     Raise DuplicateNodeError if a node of the (remapped) name already runs; call after init.
 
@@ -120,7 +128,7 @@ def refuse_duplicate_name(default_name, args=None, window_s=DUPLICATE_CHECK_S):
     import os
 
     import rclpy
-    name, namespace = resolved_node_name(default_name, args=args)
+    name, namespace = resolved_node_name(default_name, default_namespace, args=args)
     full_name = namespace.rstrip('/') + '/' + name
     probe = rclpy.create_node(f'_startup_check_{os.getpid()}', use_global_arguments=False,
                               start_parameter_services=False, enable_rosout=False)

@@ -1,11 +1,13 @@
 """
 The simulation node: the MuJoCo neck stepped with Hill muscles and the passive spine.
 
-Subscribes /neck/muscle_activations (neck_msgs/MuscleActivations); publishes /joint_states
+Names relative to the node's namespace, /neck by default (neck_sim.interface). Subscribes
+/neck/muscle_activations (neck_msgs/MuscleActivations); publishes /neck/joint_states
 (sensor_msgs/JointState, all 48 DOF: '{lower}_{upper}_{tx|ty|tz}' in m and m/s,
 '{lower}_{upper}_{rx|ry|rz}' in rad and rad/s), /neck/head_wrench (geometry_msgs/WrenchStamped:
 in isometric mode the load the head exerts on the fixture at the head COG, T1 axes; zero in
-free mode), /clock (physics time) and /neck/sim_events (std_msgs/String: resets, refusals).
+free mode), /clock (simulated time, never rewound, also not by a reset) and /neck/sim_events
+(std_msgs/String: resets, refusals).
 Services ~/pause, ~/resume, ~/reset (std_srvs/Trigger) and ~/step (neck_msgs/StepSimulation).
 The physics is neck_sim.simulation; this node converts messages and keeps time.
 """
@@ -16,21 +18,19 @@ import time
 from geometry_msgs.msg import WrenchStamped
 from neck_msgs.msg import MuscleActivations
 from neck_msgs.srv import StepSimulation
+from neck_sim import interface
 from neck_sim.checks import complete_activation_vector, InputError
-from neck_sim.node_support import (spin_until_shutdown, to_time, UNUSABLE, USABLE,
+from neck_sim.node_support import (LOSSLESS, spin_until_shutdown, to_time, UNUSABLE, USABLE,
                                    vector_to_wrench)
 from neck_sim.simulation import ModelOptions, NeckModel, NeckSimulation, SimulationError
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-LOSSLESS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
-                      reliability=ReliabilityPolicy.RELIABLE)
 MODES = ('isometric', 'free')
 # One ~/step call blocks the node while it steps (about 1 ms of wall time per step): at
 # most this many steps per call keeps every other service answered within a few seconds.
@@ -41,11 +41,11 @@ MAX_STEPS_PER_REQUEST = 2000
 class SimNode(Node):
     """Step the dynamic neck at a real-time factor, publish its state and head load."""
 
-    DEFAULT_NAME = 'neck_simulator'
+    DEFAULT_NAME = interface.SIMULATOR
 
     def __init__(self):
         """Declare parameters, build the model, set up topics, services and the loop."""
-        super().__init__(self.DEFAULT_NAME)
+        super().__init__(self.DEFAULT_NAME, namespace=interface.DEFAULT_NAMESPACE)
         # Ranges in the descriptors: `ros2 param set` and parameter files outside them are
         # refused by rclpy itself.
         self.declare_parameter('timestep', 1e-3, ParameterDescriptor(
@@ -78,23 +78,24 @@ class SimNode(Node):
         rate = self.get_parameter('publish_rate').value
         self.steps_per_publish = max(1, int(round(1.0 / (rate * timestep))))
         self.paused = bool(self.get_parameter('start_paused').value)
-        self.published = {'/joint_states': 0, '/neck/head_wrench': 0, '/clock': 0,
-                          '/neck/sim_events': 0}
         self.refused = 0
         self.resets = 0
         # /clock never goes backwards: a reset restarts the physics at t = 0 but the
         # published time continues (every other node runs on use_sim_time).
         self._clock_offset = 0.0
-        self.joint_pub = self.create_publisher(JointState, '/joint_states', LOSSLESS)
-        self.wrench_pub = self.create_publisher(WrenchStamped, '/neck/head_wrench', LOSSLESS)
-        self.clock_pub = self.create_publisher(Clock, '/clock', LOSSLESS)
-        self.event_pub = self.create_publisher(String, '/neck/sim_events', LOSSLESS)
-        self.create_subscription(MuscleActivations, '/neck/muscle_activations',
+        self.joint_pub = self.create_publisher(JointState, interface.JOINT_STATES, LOSSLESS)
+        self.wrench_pub = self.create_publisher(WrenchStamped, interface.HEAD_WRENCH, LOSSLESS)
+        self.clock_pub = self.create_publisher(Clock, interface.CLOCK, LOSSLESS)
+        self.event_pub = self.create_publisher(String, interface.SIM_EVENTS, LOSSLESS)
+        # Counts per resolved topic name (as in the bag), for the completeness check.
+        self.published = {p.topic_name: 0 for p in (self.joint_pub, self.wrench_pub,
+                                                    self.clock_pub, self.event_pub)}
+        self.create_subscription(MuscleActivations, interface.MUSCLE_ACTIVATIONS,
                                  self._on_activations, LOSSLESS)
-        self.create_service(Trigger, '~/pause', self._on_pause)
-        self.create_service(Trigger, '~/resume', self._on_resume)
-        self.create_service(Trigger, '~/reset', self._on_reset)
-        self.create_service(StepSimulation, '~/step', self._on_step)
+        self.create_service(Trigger, interface.SIM_PAUSE, self._on_pause)
+        self.create_service(Trigger, interface.SIM_RESUME, self._on_resume)
+        self.create_service(Trigger, interface.SIM_RESET, self._on_reset)
+        self.create_service(StepSimulation, interface.SIM_STEP, self._on_step)
         self.add_on_set_parameters_callback(self._on_parameters)
         self._rtf = float(self.get_parameter('real_time_factor').value)
         self._wall_start, self._sim_start = time.monotonic(), self.sim.time
@@ -135,7 +136,7 @@ class SimNode(Node):
         else:
             self.get_logger().info(text)
         self.event_pub.publish(String(data=f't={self.clock_time:.4f} {text}'))
-        self.published['/neck/sim_events'] += 1
+        self.published[self.event_pub.topic_name] += 1
 
     def _on_activations(self, msg):
         if msg.status in UNUSABLE:
@@ -208,8 +209,8 @@ class SimNode(Node):
         wrench.header.frame_id = 'head_cog'
         wrench.wrench = vector_to_wrench(np.concatenate([force, moment]))
         self.wrench_pub.publish(wrench)
-        for topic in ('/clock', '/joint_states', '/neck/head_wrench'):
-            self.published[topic] += 1
+        for publisher in (self.clock_pub, self.joint_pub, self.wrench_pub):
+            self.published[publisher.topic_name] += 1
 
     def _on_pause(self, _request, response):
         self.paused = True
