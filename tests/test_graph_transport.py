@@ -81,3 +81,23 @@ def test_runner_reports_a_node_that_died(domain_id, tmp_path, processes):
     assert "node 'talker' died unexpectedly" in runner.output
     assert 'failed node(s): talker' in runner.output
     assert 'listener exited with code 0' in runner.output
+
+
+def test_launch_plan_is_the_runner_graph():
+    """ros2 launch and the runner read the same graph file with the same semantics."""
+    from neck_bringup.launch_graph import launch_plan
+    from neck_bringup.runner import load_graph
+    graph = REPO / 'config' / 'validation_graph.yaml'
+    plan = launch_plan(graph, {'experiment': {'protocol_file': '/p.yaml'}})
+    specs = load_graph(graph)
+    assert [e['name'] for e in plan] == [s.name for s in specs] == [
+        'neck_simulator', 'neck_muscle_allocator', 'validator', 'experiment']
+    by_name = {e['name']: e for e in plan}
+    assert by_name['experiment']['shutdown_on_exit']  # the run ends with the experiment
+    assert by_name['neck_muscle_allocator']['respawn']
+    assert not by_name['neck_muscle_allocator']['shutdown_on_exit']
+    assert by_name['neck_simulator']['shutdown_on_exit']  # required: its death ends the run
+    assert by_name['experiment']['parameters'][-1] == {'protocol_file': '/p.yaml'}
+    for entry, spec in zip(plan, specs):
+        assert entry['parameters'][:len(spec.parameters)] == spec.parameters
+        assert all(pathlib.Path(p).is_file() for p in spec.parameters)

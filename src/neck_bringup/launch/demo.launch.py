@@ -1,21 +1,13 @@
 # Copyright 2026 Neck project maintainers. Licensed under the Apache License 2.0.
-"""Launch the transport demo on a full ROS 2 install (`ros2 launch neck_bringup ...`)."""
+"""Launch the transport demo (config/demo_graph.yaml) on a full ROS 2 install."""
 
 import os
 
 from ament_index_python.packages import get_package_share_directory
-from launch import LaunchDescription
-from launch.actions import SetEnvironmentVariable
-from launch_ros.actions import Node
 
 
 def generate_launch_description():
-    """Talker and listener with the parameters of config/demo.yaml."""
-    params = os.path.join(get_package_share_directory('neck_bringup'), 'config', 'demo.yaml')
-    return LaunchDescription([
-        SetEnvironmentVariable('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST'),
-        Node(package='neck_bringup', executable='demo_talker', name='talker',
-             parameters=[params]),
-        Node(package='neck_bringup', executable='demo_listener', name='listener',
-             parameters=[params]),
-    ])
+    """Talker and listener, as `neck-run graph config/demo_graph.yaml` starts them."""
+    from neck_bringup.launch_graph import launch_description
+    share = get_package_share_directory('neck_bringup')
+    return launch_description(os.path.join(share, 'config', 'demo_graph.yaml'))

@@ -1,32 +1,39 @@
 # Copyright 2026 Neck project maintainers. Licensed under the Apache License 2.0.
-"""Launch the validation graph on a full ROS 2 install (`ros2 launch neck_bringup ...`)."""
+"""
+Launch the validation graph on a full ROS 2 install (`ros2 launch neck_bringup ...`).
+
+The nodes come from config/validation_graph.yaml, the file the runner and the main job use
+(neck_bringup.launch_graph): the launch shuts down when the experiment exits.
+Arguments: protocol:=FILE, bag:=FOLDER.
+"""
 
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, SetEnvironmentVariable
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
-from launch_ros.actions import Node
+
+
+def _graph(context):
+    from neck_bringup.launch_graph import launch_description
+    share = get_package_share_directory('neck_bringup')
+    overrides = {
+        'experiment': {'protocol_file': LaunchConfiguration('protocol').perform(context)},
+        'validator': {'output': LaunchConfiguration('bag').perform(context)},
+    }
+    graph = os.path.join(share, 'config', 'validation_graph.yaml')
+    return launch_description(graph, overrides).entities
 
 
 def generate_launch_description():
-    """Return the simulator, allocator, validator (recording to `bag`) and experiment."""
+    """Return the graph of config/validation_graph.yaml with its launch arguments."""
     share = get_package_share_directory('neck_bringup')
-    params = os.path.join(share, 'config', 'validation.yaml')
     protocol = os.path.join(share, 'config', 'protocols', 'paper.yaml')
     return LaunchDescription([
-        SetEnvironmentVariable('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST'),
         DeclareLaunchArgument('protocol', default_value=protocol,
                               description='protocol YAML (config/protocols/)'),
         DeclareLaunchArgument('bag', default_value='bags/validation',
                               description='bag folder to create'),
-        Node(package='neck_sim', executable='simulator', name='neck_simulator',
-             parameters=[params]),
-        Node(package='neck_muscle_allocator', executable='allocator',
-             name='neck_muscle_allocator', parameters=[params], respawn=True),
-        Node(package='neck_bringup', executable='validator', name='validator',
-             parameters=[params, {'output': LaunchConfiguration('bag')}]),
-        Node(package='neck_bringup', executable='experiment', name='experiment',
-             parameters=[params, {'protocol_file': LaunchConfiguration('protocol')}]),
+        OpaqueFunction(function=_graph),
     ])
