@@ -29,6 +29,7 @@ from neck_sim.node_support import (DuplicateNodeError, EXIT_DUPLICATE, LOSSLESS,
                                    wait_for_acknowledgements)
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -315,6 +316,9 @@ def main(args=None):
     except (ProtocolError, RuntimeError) as error:
         print(f'experiment: error: {error}', file=sys.stderr, flush=True)
         code = 1
+    except ParameterException as error:  # a parameter outside its declared range
+        print(f'experiment: error: {error}', file=sys.stderr, flush=True)
+        code = 2
     finally:
         if node is not None:
             node.destroy_node()

@@ -19,6 +19,7 @@ prints the per-topic counts as one line `recorder: recorded {...}` for tests and
 import collections
 import importlib
 import json
+import shutil
 import time
 
 from builtin_interfaces.msg import Time
@@ -202,6 +203,12 @@ class Recorder(Node):
     def matched_publishers(self):
         """Return {topic: number of publishers matched with the recording subscription}."""
         return {topic: sub.get_publisher_count() for topic, sub in self._recorded_topics.items()}
+
+    def discard_bag(self):
+        """Close and delete this node's bag if nothing was written to it (a failed start)."""
+        self.bag.close()
+        if not sum(self.bag.counts.values()):
+            shutil.rmtree(self.bag.path, ignore_errors=True)
 
     def close(self):
         """Close the bag and return the per-topic counts (raises BagError if it failed)."""

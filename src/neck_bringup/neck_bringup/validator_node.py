@@ -41,6 +41,13 @@ class Validator(Recorder):
     def __init__(self):
         """Declare the validation parameters on top of the recorder's."""
         super().__init__(self.DEFAULT_NAME)
+        try:
+            self._set_up()
+        except Exception:
+            self.discard_bag()  # a refused parameter or model leaves no empty bag behind
+            raise
+
+    def _set_up(self):
         self.declare_parameter('static_model_file', str(STATIC_MODEL_FILE), ParameterDescriptor(
             description='static model .npz the allocator uses', read_only=True))
         self.declare_parameter('tolerance', 0.05, ParameterDescriptor(
