@@ -78,7 +78,42 @@ def main(argv=None):
               f'M = {np.round(moment, 4).tolist()} N m')
     speed, _, _ = run_case(1e-3, 'implicitfast', args.duration, args.activation, fixed=False)
     print(f'free head, implicitfast dt=1e-3: {speed:.3f} simulated s per wall s')
+    print_step_costs(args.activation)
     return 0
+
+
+def print_step_costs(activation, steps=500):
+    """
+    Print the cost of one step at the default setting beside MuJoCo's bare step.
+
+    bare (as compiled): mj_step of the same compiled model with no project forces and the
+    damping it was compiled with; bare (project damping): mj_step after the project has
+    written its per-step DOF and tendon damping (MuJoCo's implicit damping path); project:
+    NeckSimulation.step (forces, damping, checks). Same process, back to back.
+    """
+    import mujoco
+    sim = NeckSimulation(NeckModel(ModelOptions()))
+    sim.set_activation(np.full(258, activation))
+    sim.set_fixture(True)
+    sim.step(200)  # out of the start transient
+    model, data = sim.model, sim.data
+
+    def timed(function):
+        start = time.perf_counter()
+        for _ in range(steps):
+            function()
+        return (time.perf_counter() - start) / steps
+
+    project = timed(sim.step)
+    with_damping = timed(lambda: mujoco.mj_step(model, data))
+    compiled = NeckModel(ModelOptions())
+    bare_data = mujoco.MjData(compiled.model)
+    bare_data.eq_active[compiled.fixture_id] = 1
+    as_compiled = timed(lambda: mujoco.mj_step(compiled.model, bare_data))
+    print(f'step cost at dt=1e-3 ({steps} steps each): bare as compiled '
+          f'{1e6 * as_compiled:.0f} us, bare with the project damping '
+          f'{1e6 * with_damping:.0f} us, project {1e6 * project:.0f} us; '
+          f'project / bare as compiled = {project / as_compiled:.2f} (target <= 2)')
 
 
 if __name__ == '__main__':
