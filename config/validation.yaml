@@ -29,7 +29,7 @@
       - head_wrench:geometry_msgs/msg/WrenchStamped
       - desired_head_load:geometry_msgs/msg/WrenchStamped
       - muscle_activations:neck_msgs/msg/MuscleActivations
-      - experiment_step:std_msgs/msg/String
+      - experiment_step:neck_msgs/msg/ExperimentStep
       - steady_state_comparison:neck_msgs/msg/SteadyStateComparison
       - sim_events:std_msgs/msg/String
 /**/experiment:

@@ -11,6 +11,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/MuscleActivations.msg"
   "msg/SteadyStateComparison.msg"
   "msg/RecorderStatus.msg"
+  "msg/ExperimentStep.msg"
   "srv/ComputeMvc.srv"
   "srv/StepSimulation.srv"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs

@@ -6,7 +6,8 @@ The experiment runner: plays a protocol (neck_bringup.experiment) onto the graph
    has matched every publisher of the run, so that no message is published unrecorded.
 2. Resolves 'direction + fraction' steps with /neck/compute_mvc.
 3. Resumes the (paused) simulator and plays the steps in simulated time (/clock): each step
-   publishes its label on /neck/experiment_step and its load on /neck/desired_head_load.
+   publishes a neck_msgs/ExperimentStep on /neck/experiment_step and its load on
+   /neck/desired_head_load.
    In lockstep (the default) the simulator is paused from each load until the allocator's
    answer has arrived (or `answer_timeout` passed), so the dynamic model gets the static
    model's activations at the step's start however long the solve takes.
@@ -20,7 +21,7 @@ import time
 
 from geometry_msgs.msg import WrenchStamped
 from neck_bringup.experiment import clock_jump, load_protocol, ProtocolError
-from neck_msgs.msg import MuscleActivations, RecorderStatus
+from neck_msgs.msg import ExperimentStep, MuscleActivations, RecorderStatus
 from neck_msgs.srv import ComputeMvc
 from neck_muscle_allocator.allocator import MVC_DIRECTIONS
 from neck_sim import interface
@@ -33,7 +34,6 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 STARTUP_TIMEOUT = 60.0  # [s] wall clock
@@ -73,7 +73,8 @@ class ExperimentRunner(Node):
         self.mvc = self.create_client(ComputeMvc, interface.COMPUTE_MVC)
         self.load_pub = self.create_publisher(WrenchStamped, interface.DESIRED_HEAD_LOAD,
                                               LOSSLESS)
-        self.step_pub = self.create_publisher(String, interface.EXPERIMENT_STEP, LOSSLESS)
+        self.step_pub = self.create_publisher(ExperimentStep, interface.EXPERIMENT_STEP,
+                                              LOSSLESS)
         self.bad_pub = self.create_publisher(MuscleActivations, interface.MUSCLE_ACTIVATIONS,
                                              LOSSLESS)
         # Counts per resolved topic name (as in the bag).
@@ -235,12 +236,19 @@ class ExperimentRunner(Node):
                   f'{self.get_parameter("answer_timeout").value:g} s; going on', flush=True)
         self._call(executor, self.resume)
 
+    def _publish_step(self, label, index, hold):
+        message = ExperimentStep(label=label, index=index, count=len(self.protocol.steps),
+                                 hold=float(hold))
+        if self.last_clock is not None:
+            message.header.stamp = self.last_clock
+        self.step_pub.publish(message)
+        self.published[self.step_pub.topic_name] += 1
+
     def advance(self, executor):
         """Start the settle phase or the next step when they are due (main loop)."""
         if self.settle_due:
             self.settle_due = False
-            self.step_pub.publish(String(data='settle'))
-            self.published[self.step_pub.topic_name] += 1
+            self._publish_step('settle', 0, self.protocol.settle)
             self._request(executor, [0.0] * 6)
             return
         if not self.step_due:
@@ -252,8 +260,7 @@ class ExperimentRunner(Node):
             return
         step = self.protocol.steps[self.index]
         self.step_end = self.now + step.hold
-        self.step_pub.publish(String(data=step.label))
-        self.published[self.step_pub.topic_name] += 1
+        self._publish_step(step.label, self.index + 1, step.hold)
         print(f'experiment: [{self.index + 1}/{len(self.protocol.steps)}] t = {self.now:.2f} s '
               f'{step.label}', flush=True)
         if step.bad_activations:
@@ -304,8 +311,9 @@ def main(args=None):
             executor.spin_once(timeout_sec=0.05)
             node.advance(executor)
         node.finish(executor)
-        # Delivered to the recorder before exiting (bounded: a dead recorder costs 5 s).
-        if wait_for_acknowledgements(node, timeout_s=5.0):
+        # Delivered to the recorder before exiting (bounded: a dead recorder costs 1 s; a live
+        # one on loopback acknowledges within milliseconds).
+        if wait_for_acknowledgements(node):
             node.get_logger().warning('the recorder did not acknowledge every message')
         print('experiment: protocol complete', flush=True)
     except (KeyboardInterrupt, ExternalShutdownException):

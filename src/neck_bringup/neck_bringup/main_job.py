@@ -253,7 +253,7 @@ def plot_wrenches(bag, final, path):
     from matplotlib import pyplot
     import numpy as np
     wrench = bag_tools.bag_to_arrays(bag, ['/neck/head_wrench']).get('/neck/head_wrench')
-    steps = [(stamp * 1e-9, message.data) for _, stamp, message in
+    steps = [(stamp * 1e-9, message.label) for _, stamp, message in
              bag_tools.read_messages(bag, ['/neck/experiment_step'])]
     if wrench is None or not steps:
         return

@@ -81,7 +81,8 @@ class Recorder(Node):
             read_only=True))
         self.declare_parameter('discovery_period', 0.5, ParameterDescriptor(
             description='[s] how often to look for new topics when recording all',
-            read_only=True))
+            read_only=True, floating_point_range=[FloatingPointRange(
+                from_value=0.01, to_value=60.0)]))
         self.declare_parameter('flush_period', FLUSH_PERIOD_S, ParameterDescriptor(
             description='[s] longest time between two flushes to disk (what a crash loses)',
             read_only=True, floating_point_range=[FloatingPointRange(

@@ -2,7 +2,7 @@
 The validator node: static vs dynamic steady-state head loads, and the run's bag.
 
 It is a Recorder (every configured topic goes into the bag, raw, with the bag tools) that
-also watches /neck/experiment_step (std_msgs/String labels), /neck/desired_head_load,
+also watches /neck/experiment_step (neck_msgs/ExperimentStep), /neck/desired_head_load,
 /neck/muscle_activations and /neck/head_wrench. After each activation change it waits for
 the isometric head load to settle (neck_bringup.validation.SteadyStateDetector, in simulated
 time) and publishes neck_msgs/SteadyStateComparison on /neck/steady_state_comparison:
@@ -17,7 +17,7 @@ import json
 from geometry_msgs.msg import WrenchStamped
 from neck_bringup import validation
 from neck_bringup.recorder_node import Recorder, run_recording_node
-from neck_msgs.msg import MuscleActivations, SteadyStateComparison
+from neck_msgs.msg import ExperimentStep, MuscleActivations, SteadyStateComparison
 from neck_muscle_allocator.static_model import STATIC_MODEL_FILE, StaticModel
 from neck_sim import interface
 from neck_sim.checks import complete_activation_vector, InputError
@@ -26,7 +26,6 @@ from neck_sim.node_support import (LOSSLESS, stamp_seconds, to_time, UNUSABLE, U
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from std_msgs.msg import String
 
 MAX_LABEL_CHARS = 80
 MAX_NOTE_CHARS = 500
@@ -57,12 +56,15 @@ class Validator(Recorder):
             description='name of the node whose /neck/head_wrench is compared; wrenches '
             'while any other node publishes there are flagged', read_only=True))
         self.declare_parameter('window', 0.1, ParameterDescriptor(
-            description='[s] steady-state window (simulated time)', read_only=True))
+            description='[s] steady-state window (simulated time)', read_only=True,
+            floating_point_range=[FloatingPointRange(from_value=0.001, to_value=10.0)]))
         self.declare_parameter('max_wait', 1.0, ParameterDescriptor(
-            description='[s] longest wait for steady state (simulated time)', read_only=True))
+            description='[s] longest wait for steady state (simulated time)', read_only=True,
+            floating_point_range=[FloatingPointRange(from_value=0.001, to_value=600.0)]))
         self.declare_parameter('gap_timeout', 0.5, ParameterDescriptor(
             description='[s] simulated time without activations after a load = a gap',
-            read_only=True))
+            read_only=True,
+            floating_point_range=[FloatingPointRange(from_value=0.001, to_value=600.0)]))
         self.static = StaticModel.load(self.get_parameter('static_model_file').value)
         self.detector = validation.SteadyStateDetector(self.get_parameter('window').value,
                                                        self.get_parameter('max_wait').value)
@@ -79,7 +81,8 @@ class Validator(Recorder):
         self.comparison_pub = self.create_publisher(
             SteadyStateComparison, interface.STEADY_STATE_COMPARISON, LOSSLESS)
         self.published = {self.comparison_pub.topic_name: 0}
-        self.create_subscription(String, interface.EXPERIMENT_STEP, self._on_step, LOSSLESS)
+        self.create_subscription(ExperimentStep, interface.EXPERIMENT_STEP, self._on_step,
+                                 LOSSLESS)
         self.create_subscription(WrenchStamped, interface.DESIRED_HEAD_LOAD, self._on_request,
                                  LOSSLESS)
         self.create_subscription(MuscleActivations, interface.MUSCLE_ACTIVATIONS,
@@ -104,7 +107,7 @@ class Validator(Recorder):
         self.foreign_wrench_sources = foreign
 
     def _on_step(self, msg):
-        self.label = msg.data[:MAX_LABEL_CHARS]
+        self.label = msg.label[:MAX_LABEL_CHARS]
 
     def _on_request(self, msg):
         self.requested = wrench_to_vector(msg.wrench)

@@ -103,7 +103,8 @@ class AllocatorNode(Node):
         self.answered = 0
         self.get_logger().info(
             f'static model {self.model.model_hash[:12]}: {len(self.model.muscle_names)} '
-            f'segments, variant {self.solver.variant}; listening on {self.load_subscription.topic_name}')
+            f'segments, variant {self.solver.variant}; listening on '
+            f'{self.load_subscription.topic_name}')
 
     def _settings(self, overrides):
         values = {name: self.get_parameter(name).value
