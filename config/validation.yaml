@@ -16,7 +16,7 @@
 /**/validator:
   ros__parameters:
     use_sim_time: true
-    output: bags/validation  # set per run by the main job
+    output: ''               # the main job sets it; empty: bags/validator_<date>_<time>
     storage: sqlite3
     tolerance: 0.05          # pass threshold on the relative deviation (target < 5 %)
     window: 0.1              # [s] steady-state window

@@ -20,7 +20,7 @@ def _graph(context):
     share = get_package_share_directory('neck_bringup')
     overrides = {
         'experiment': {'protocol_file': LaunchConfiguration('protocol').perform(context)},
-        'validator': {'output': LaunchConfiguration('bag').perform(context)},
+        'validator': {'output': LaunchConfiguration('bag').perform(context)},  # '' = default
     }
     graph = os.path.join(share, 'config', 'validation_graph.yaml')
     return launch_description(graph, overrides).entities
@@ -33,7 +33,8 @@ def generate_launch_description():
     return LaunchDescription([
         DeclareLaunchArgument('protocol', default_value=protocol,
                               description='protocol YAML (config/protocols/)'),
-        DeclareLaunchArgument('bag', default_value='bags/validation',
-                              description='bag folder to create'),
+        DeclareLaunchArgument('bag', default_value='',
+                              description='bag folder to create (empty: '
+                                          'bags/validator_<date>_<time>)'),
         OpaqueFunction(function=_graph),
     ])

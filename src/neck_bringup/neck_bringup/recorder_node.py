@@ -72,8 +72,10 @@ class Recorder(Node):
     def __init__(self, node_name=None):
         """Declare parameters, open the bag and subscribe."""
         super().__init__(node_name or self.DEFAULT_NAME, namespace=interface.DEFAULT_NAMESPACE)
-        self.declare_parameter('output', 'bags/recording', ParameterDescriptor(
-            description='bag folder to create (must not exist)', read_only=True))
+        self.declare_parameter('output', '', ParameterDescriptor(
+            description='bag folder to create (must not exist); empty: '
+                        'bags/<node name>_<date>_<time>, as ros2 bag record names its bags',
+            read_only=True))
         self.declare_parameter('storage', 'sqlite3', ParameterDescriptor(
             description='rosbag2 storage: sqlite3 or mcap', read_only=True))
         self.declare_parameter('topics', [''], ParameterDescriptor(
@@ -95,7 +97,8 @@ class Recorder(Node):
             raise ValueError(f'stamp_clock must be "wall" or "node", not {stamp_clock!r}')
         self._now_ns = (time.time_ns if stamp_clock == 'wall'
                         else lambda: self.get_clock().now().nanoseconds)
-        output = self.get_parameter('output').value
+        output = (self.get_parameter('output').value
+                  or f'bags/{self.get_name()}_{time.strftime("%Y%m%d_%H%M%S")}')
         storage = self.get_parameter('storage').value
         flush_period = self.get_parameter('flush_period').value
         self.bag = BagWriter(output, storage=storage, flush_period=flush_period)
