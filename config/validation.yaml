@@ -32,6 +32,7 @@
       - experiment_step:neck_msgs/msg/ExperimentStep
       - steady_state_comparison:neck_msgs/msg/SteadyStateComparison
       - sim_events:std_msgs/msg/String
+      - published_counts:neck_msgs/msg/PublishedCounts
 /**/experiment:
   ros__parameters:
     use_sim_time: true

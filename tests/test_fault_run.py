@@ -66,10 +66,13 @@ def test_run_completes_and_every_node_stays_up(run):
 
 
 def test_nothing_recorded_is_lost(run):
-    """Bag counts equal the publishers' counts (the killed allocator cannot report: >=)."""
+    """Bag counts equal the publishers' own counts, read from the bag (killed allocator: >=)."""
     _, lines, bag, _ = run
     recorded = bag_tools.topic_counts(bag)
-    sent = main_job.published_counts(lines)
+    sent = main_job.bag_published_counts(bag)  # bookkeeping over ROS, not log text
+    assert set(sent) >= {'/clock', '/neck/joint_states', '/neck/head_wrench',
+                         '/neck/desired_head_load', '/neck/steady_state_comparison'}, sent
+    # The killed allocator reported up to its last periodic count (<= 1 s before the kill).
     for topic, count in sent.items():
         if topic == '/neck/muscle_activations':
             assert recorded.get(topic, 0) >= count

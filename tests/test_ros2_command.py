@@ -56,7 +56,8 @@ def test_a_user_session(domain_id, graph, tmp_path):
     assert code == 0 and out.startswith('Double value is: 0.001'), out
     code, out = ros2(domain_id, 'param', 'set', '/neck/neck_simulator', 'real_time_factor', '2.0')
     assert code == 0 and 'Set parameter successful' in out, out
-    code, out = ros2(domain_id, 'param', 'set', '/neck/neck_simulator', 'real_time_factor', '1000.0')
+    code, out = ros2(domain_id, 'param', 'set', '/neck/neck_simulator', 'real_time_factor',
+                     '1000.0')
     assert code == 1 and 'out of range' in out, out
     code, out = ros2(domain_id, 'param', 'describe', '/neck/neck_simulator', 'timestep')
     assert 'Min value: 1e-05' in out and 'Read only: true' in out, out

@@ -172,3 +172,22 @@ def test_main_jobs_reserve_domains_of_their_own():
     finally:
         held.close()
     assert reserve_domain(range(first, first + 1))[0] == first  # free again once released
+
+
+def test_publishers_counts_come_from_the_bag(tmp_path):
+    """PublishedCounts in the bag: the last per node, a respawned node's earlier counts kept."""
+    store = bag_tools.make_typestore()
+    counts_type = store.types['neck_msgs/msg/PublishedCounts']
+    time_type = store.types['builtin_interfaces/msg/Time']
+    bag = tmp_path / 'bag'
+    with bag_tools.BagWriter(bag) as writer:
+        writer.add_topic('/neck/published_counts', 'neck_msgs/msg/PublishedCounts')
+        for stamp, (node, clock, answers) in enumerate([
+                ('/neck/neck_simulator', 10, 0), ('/neck/neck_muscle_allocator', 0, 5),
+                ('/neck/neck_simulator', 20, 0), ('/neck/neck_muscle_allocator', 0, 7),
+                ('/neck/neck_muscle_allocator', 0, 2)]):  # respawned: counts from 0 again
+            topics = ['/clock'] if clock else ['/neck/muscle_activations']
+            message = counts_type(time_type(stamp, 0), node, topics,
+                                  np.array([clock or answers], dtype=np.uint64))
+            writer.write('/neck/published_counts', message, stamp + 1)
+    assert main_job.bag_published_counts(bag) == {'/clock': 20, '/neck/muscle_activations': 9}

@@ -12,6 +12,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SteadyStateComparison.msg"
   "msg/RecorderStatus.msg"
   "msg/ExperimentStep.msg"
+  "msg/PublishedCounts.msg"
   "srv/ComputeMvc.srv"
   "srv/StepSimulation.srv"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs

@@ -25,7 +25,8 @@ from neck_msgs.msg import ExperimentStep, MuscleActivations, RecorderStatus
 from neck_msgs.srv import ComputeMvc
 from neck_muscle_allocator.allocator import MVC_DIRECTIONS
 from neck_sim import interface
-from neck_sim.node_support import (DuplicateNodeError, EXIT_DUPLICATE, LOSSLESS,
+from neck_sim.node_support import (COUNTS_PERIOD_S, DuplicateNodeError, EXIT_DUPLICATE,
+                                   LOSSLESS, publish_counts_periodically,
                                    refuse_duplicate_name,
                                    wait_for_acknowledgements)
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
@@ -80,6 +81,7 @@ class ExperimentRunner(Node):
         # Counts per resolved topic name (as in the bag).
         self.published = {p.topic_name: 0 for p in (self.load_pub, self.step_pub,
                                                     self.bad_pub)}
+        self.publish_counts = publish_counts_periodically(self, self.published)
         self.required_publishers = {self.resolve_topic_name(topic): count
                                     for topic, count in REQUIRED_PUBLISHERS.items()}
         self.create_subscription(Clock, interface.CLOCK, self._on_clock, LOSSLESS)
@@ -285,6 +287,12 @@ class ExperimentRunner(Node):
         while self.answers < loads and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
         self._call(executor, self.pause)
+        # Every node publishes its counts each COUNTS_PERIOD_S: wait for one more round, so
+        # that the bag holds everybody's final bookkeeping, then add this node's own.
+        end = time.monotonic() + COUNTS_PERIOD_S + 0.3
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+        self.publish_counts()
         print('experiment: published ' + json.dumps(self.published, sort_keys=True),
               flush=True)
         trips = sorted(self.round_trips)

@@ -60,11 +60,46 @@ def published_counts(lines):
     return totals
 
 
-def completeness(bag, lines):
-    """Return rows (topic, sent, recorded, ok) comparing publishers' counts with the bag."""
+COUNTS_TOPIC = '/neck/published_counts'
+
+
+def bag_published_counts(bag):
+    """
+    Return {topic: messages sent} from the nodes' neck_msgs/PublishedCounts in the bag.
+
+    The messages are cumulative: the last one of each node counts. A count that goes down is
+    a new instance of the node (respawned): the earlier instance's last counts are kept too.
+    {} if the bag has none.
+    """
+    latest, totals = {}, {}
+
+    def bank(counts):
+        for topic, count in counts.items():
+            totals[topic] = totals.get(topic, 0) + count
+
+    for _, _, message in bag_tools.read_messages(bag, topics=[COUNTS_TOPIC]):
+        counts = dict(zip(message.topics, (int(c) for c in message.counts)))
+        previous = latest.get(message.node, {})
+        if any(counts.get(topic, 0) < count for topic, count in previous.items()):
+            bank(previous)
+        latest[message.node] = counts
+    for counts in latest.values():
+        bank(counts)
+    return totals
+
+
+def completeness(bag, lines=()):
+    """
+    Return rows (topic, sent, recorded, ok) comparing publishers' counts with the bag.
+
+    The publishers' counts come from the bag itself (neck_msgs/PublishedCounts on
+    /neck/published_counts, bookkeeping over ROS); the nodes' `published {...}` lines of
+    `lines` are the fallback for a bag without them.
+    """
     recorded = bag_tools.topic_counts(bag)
+    sent_counts = bag_published_counts(bag) or published_counts(lines)
     rows = []
-    for topic, sent in sorted(published_counts(lines).items()):
+    for topic, sent in sorted(sent_counts.items()):
         rows.append((topic, sent, recorded.get(topic, 0), recorded.get(topic, 0) == sent))
     return rows
 
@@ -393,8 +428,11 @@ def main(argv=None):
         return 2
     print(f'main_job: {protocol.name} on {args.graph}, recording {bag}', flush=True)
     code = runner.run_until_signal(duration=args.timeout)
-    if not any('experiment: protocol complete' in line for line in tee.lines):
-        reason = f'the protocol did not complete (runner exit {code})'
+    # Completion by exit codes: the runner exits 0 only if the experiment (whose exit ends
+    # the graph) exited 0, i.e. played its protocol to the end, and no node failed.
+    if code != 0 or not runner.completed:
+        reason = (f'the protocol did not complete (runner exit {code}'
+                  + ('' if runner.completed else ', the experiment did not finish') + ')')
         write_failure_report(report, reason, tee.lines, bag, protocol.stem, args.static_model)
         print(f'main_job: {reason}; report in {report}', file=sys.stderr)
         return 1

@@ -251,6 +251,8 @@ def run_recording_node(node_class, args=None):
         executor.add_node(node)
         while not stop:
             executor.spin_once(timeout_sec=0.1)
+        if hasattr(node, 'publish_counts'):
+            node.publish_counts()  # its own final bookkeeping, drained into the bag below
         # Drain: deliver everything that reached this process before the stop.
         idle_since = drain_start = time.monotonic()
         before = sum(node.bag.counts.values())

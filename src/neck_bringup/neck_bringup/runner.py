@@ -254,6 +254,7 @@ class GraphRunner:
         self._stop_signal = None
         self._output_is_broken = False
         self._failed = []
+        self.completed = False
 
     def log(self, text):
         """Write a runner message (nothing, once the output is broken)."""
@@ -301,6 +302,9 @@ class GraphRunner:
                 clean_exit = not self._failed
                 break
             time.sleep(0.05)
+        # True only when the graph ended because its ending node exited 0 (not by a signal,
+        # a timeout or a failed node): the run's completion, by exit codes.
+        self.completed = clean_exit
         return self._shutdown(clean_exit)
 
     def _supervise(self):

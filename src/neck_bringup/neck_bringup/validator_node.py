@@ -21,8 +21,9 @@ from neck_msgs.msg import ExperimentStep, MuscleActivations, SteadyStateComparis
 from neck_muscle_allocator.static_model import STATIC_MODEL_FILE, StaticModel
 from neck_sim import interface
 from neck_sim.checks import complete_activation_vector, InputError
-from neck_sim.node_support import (LOSSLESS, stamp_seconds, to_time, UNUSABLE, USABLE,
-                                   vector_to_wrench, wrench_to_vector)
+from neck_sim.node_support import (LOSSLESS, publish_counts_periodically, stamp_seconds,
+                                   to_time, UNUSABLE, USABLE, vector_to_wrench,
+                                   wrench_to_vector)
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
@@ -81,6 +82,7 @@ class Validator(Recorder):
         self.comparison_pub = self.create_publisher(
             SteadyStateComparison, interface.STEADY_STATE_COMPARISON, LOSSLESS)
         self.published = {self.comparison_pub.topic_name: 0}
+        self.publish_counts = publish_counts_periodically(self, self.published)
         self.create_subscription(ExperimentStep, interface.EXPERIMENT_STEP, self._on_step,
                                  LOSSLESS)
         self.create_subscription(WrenchStamped, interface.DESIRED_HEAD_LOAD, self._on_request,

@@ -20,8 +20,8 @@ from neck_msgs.srv import ComputeMvc
 from neck_muscle_allocator import allocator
 from neck_muscle_allocator.static_model import STATIC_MODEL_FILE, StaticModel
 from neck_sim import interface
-from neck_sim.node_support import (LOSSLESS, spin_until_shutdown, vector_to_wrench,
-                                   wrench_to_vector)
+from neck_sim.node_support import (LOSSLESS, publish_counts_periodically,
+                                   spin_until_shutdown, vector_to_wrench, wrench_to_vector)
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
@@ -101,6 +101,8 @@ class AllocatorNode(Node):
         self.create_service(ComputeMvc, interface.COMPUTE_MVC, self._on_mvc,
                             callback_group=MutuallyExclusiveCallbackGroup())
         self.answered = 0
+        self.published = {self.publisher.topic_name: 0}
+        self.publish_counts = publish_counts_periodically(self, self.published)
         self.get_logger().info(
             f'static model {self.model.model_hash[:12]}: {len(self.model.muscle_names)} '
             f'segments, variant {self.solver.variant}; listening on '
@@ -146,6 +148,7 @@ class AllocatorNode(Node):
                                       f'{result.status}: {result.message}')
         self.publisher.publish(self.to_message(result, msg))
         self.answered += 1
+        self.published[self.publisher.topic_name] = self.answered
 
     def _take_load(self, msg):
         with self._wake:
@@ -165,6 +168,7 @@ class AllocatorNode(Node):
                 self.publisher.publish(self.skipped_message(stale))
                 self.skipped += 1
                 self.answered += 1
+                self.published[self.publisher.topic_name] = self.answered
             self._on_load(pending[-1])
 
     def skipped_message(self, request):

@@ -21,6 +21,7 @@ SIM_EVENTS = 'sim_events'  # std_msgs/String
 STEADY_STATE_COMPARISON = 'steady_state_comparison'  # neck_msgs/SteadyStateComparison
 EXPERIMENT_STEP = 'experiment_step'  # std_msgs/String, the protocol step's label
 RECORDER_STATUS = 'recorder_status'  # neck_msgs/RecorderStatus
+PUBLISHED_COUNTS = 'published_counts'  # neck_msgs/PublishedCounts, every node's bookkeeping
 CLOCK = '/clock'  # rosgraph_msgs/Clock, global
 
 # Services.

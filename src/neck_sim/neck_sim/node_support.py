@@ -37,6 +37,33 @@ UNUSABLE = (MuscleActivations.STATUS_INVALID_INPUT, MuscleActivations.STATUS_SOL
 STOP_WAIT_S = 0.5  # [s] a stop waits at most this long for callbacks still running
 
 
+COUNTS_PERIOD_S = 1.0  # [s] wall clock between two neck_msgs/PublishedCounts of a node
+
+
+def publish_counts_periodically(node, counts):
+    """
+    Publish a node's counts as neck_msgs/PublishedCounts about every COUNTS_PERIOD_S.
+
+    `counts` ({resolved topic: messages sent}) is kept current by `node`; the timer runs on
+    the wall clock, also while simulated time stands still. Returns a function that
+    publishes once more (call it when stopping).
+    """
+    from neck_msgs.msg import PublishedCounts
+    from rclpy.clock import Clock, ClockType
+    publisher = node.create_publisher(PublishedCounts, interface.PUBLISHED_COUNTS, LOSSLESS)
+
+    def publish():
+        message = PublishedCounts(node=node.get_fully_qualified_name())
+        now = time.time_ns()
+        message.stamp.sec, message.stamp.nanosec = now // 10**9, now % 10**9
+        message.topics = sorted(counts)
+        message.counts = [int(counts[topic]) for topic in message.topics]
+        publisher.publish(message)
+
+    node.create_timer(COUNTS_PERIOD_S, publish, clock=Clock(clock_type=ClockType.STEADY_TIME))
+    return publish
+
+
 def wrench_to_vector(wrench):
     """Return [fx, fy, fz, mx, my, mz] of a geometry_msgs/Wrench (or anything shaped so)."""
     f, m = wrench.force, wrench.torque
@@ -193,6 +220,8 @@ def spin_until_shutdown(node_factory, args=None, on_exit=None, threads=1, name=N
             executor.spin_once(timeout_sec=0.05)
         if threads > 1:
             executor.shutdown(timeout_sec=STOP_WAIT_S)
+        if hasattr(node, 'publish_counts'):
+            node.publish_counts()  # the final bookkeeping, before the acknowledgement wait
         wait_for_acknowledgements(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

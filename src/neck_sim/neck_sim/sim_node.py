@@ -20,8 +20,8 @@ from neck_msgs.msg import MuscleActivations
 from neck_msgs.srv import StepSimulation
 from neck_sim import interface
 from neck_sim.checks import complete_activation_vector, InputError
-from neck_sim.node_support import (LOSSLESS, spin_until_shutdown, to_time, UNUSABLE, USABLE,
-                                   vector_to_wrench)
+from neck_sim.node_support import (LOSSLESS, publish_counts_periodically, spin_until_shutdown,
+                                   to_time, UNUSABLE, USABLE, vector_to_wrench)
 from neck_sim.simulation import ModelOptions, NeckModel, NeckSimulation, SimulationError
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
@@ -90,6 +90,7 @@ class SimNode(Node):
         # Counts per resolved topic name (as in the bag), for the completeness check.
         self.published = {p.topic_name: 0 for p in (self.joint_pub, self.wrench_pub,
                                                     self.clock_pub, self.event_pub)}
+        self.publish_counts = publish_counts_periodically(self, self.published)
         self.create_subscription(MuscleActivations, interface.MUSCLE_ACTIVATIONS,
                                  self._on_activations, LOSSLESS)
         self.create_service(Trigger, interface.SIM_PAUSE, self._on_pause)
