@@ -191,3 +191,12 @@ def test_publishers_counts_come_from_the_bag(tmp_path):
                                   np.array([clock or answers], dtype=np.uint64))
             writer.write('/neck/published_counts', message, stamp + 1)
     assert main_job.bag_published_counts(bag) == {'/clock': 20, '/neck/muscle_activations': 9}
+
+
+def test_off_request_shows_what_the_along_request_figure_hides():
+    """A twist met exactly along Mz but with 114.5 N of Fx: 114.5 N off the request."""
+    force, moment = main_job.off_request([0, 0, 0, 0, 0, 14.8], [0, 0, 0, 0, 0, 14.8],
+                                         [-114.5, 0, -1085.9, 0, -10.2, 14.3])
+    assert force == pytest.approx(114.5) and moment == pytest.approx(10.2)
+    assert main_job.off_request([208.1, 0, 0, 0, 0, 0], [208.1, 0, 0, 0, 0, 0],
+                                [52.0, 0, -1222.5, 0, 0, 0]) == (0.0, 0.0)  # along only

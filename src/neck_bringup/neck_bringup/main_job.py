@@ -204,6 +204,24 @@ def provenance(protocol_file, static_file, bag):
     }
 
 
+def off_request(requested, static, measured):
+    """
+    Return (|F| [N], |M| [N m]) of measured - static off the requested direction.
+
+    Over Fx, Fy and the three moments (the static model has no vertical head force): the
+    difference minus its component along the request, split into force and moment.
+    """
+    import numpy as np
+    keep = np.array([0, 1, 3, 4, 5])
+    difference = (np.asarray(measured, float) - np.asarray(static, float))[keep]
+    direction = np.asarray(requested, float)[keep]
+    norm = np.linalg.norm(direction)
+    if norm > 0:
+        unit = direction / norm
+        difference = difference - unit * (difference @ unit)
+    return float(np.linalg.norm(difference[:2])), float(np.linalg.norm(difference[2:]))
+
+
 def write_report(out, rows, complete, protocol, times=None, static_model='paper',
                  facts=None, trips=None, bag=None):
     """Write report.md, comparisons.csv and the plots into `out`; return the text."""
@@ -218,17 +236,22 @@ def write_report(out, rows, complete, protocol, times=None, static_model='paper'
              'Static model vs dynamic model, steady-state isometric head load '
              '(de Bruijn et al. 2016, section 7). Loads in N (N m for axial rotation). '
              'Fixture Fz: the vertical force of the welded skull on the fixture, which the '
-             "static model's equations do not contain.", '',
+             "static model's equations do not contain. Off the request: the rest of "
+             '|dynamic - static| over the components the static model has (Fx, Fy; Mx, My, '
+             'Mz), which the deviation along the request does not see.', '',
              '| step | requested | static model | dynamic model | deviation | fixture Fz (N) | '
-             'settled (s) | pass | note |', '|---|---|---|---|---|---|---|---|---|']
+             'off the request: F (N), M (N m) | settled (s) | pass | note |',
+             '|---|---|---|---|---|---|---|---|---|---|']
     for label, row in final.items():
         axis = 5 if label.startswith('axial') else None
 
         def magnitude(v):
             return abs(v[axis]) if axis else (v[0] ** 2 + v[1] ** 2) ** 0.5
+        off_force, off_moment = off_request(row['requested'], row['static'], row['measured'])
         lines.append(f'| {label} | {magnitude(row["requested"]):.1f} | '
                      f'{magnitude(row["static"]):.1f} | {magnitude(row["measured"]):.1f} | '
                      f'{row["relative_deviation"]:.2%} | {row["measured"][2]:.0f} | '
+                     f'{off_force:.1f}, {off_moment:.1f} | '
                      f'{row["settling_time"]:.2f}{"" if row["settled"] else " (not)"} | '
                      f'{"yes" if row["passed"] else "NO"} | {row["note"]} |')
     deviations = [r['relative_deviation'] for r in final.values()
