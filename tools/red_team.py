@@ -1,6 +1,8 @@
 """
-Re-run the red-team table of issue 13: one row per hostile case, what happens now, and the
-test that shows it (each row fails if the behaviour regresses).
+Re-run the red-team table of issue 13 from the tests that pin each of its rows.
+
+One row per hostile case: what happens now, and the test that shows it (each row fails if
+the behaviour regresses).
 
 Usage (after the bootstrap, with ros2_ws/env.sh sourced): python tools/red_team.py
 [--timeout S]. Runs the tests below in one pytest process (JUnit XML into a temporary
@@ -41,7 +43,8 @@ CASES = [
      ['src/neck_bringup/test/test_validation_core.py::test_bad_protocols_name_the_step']),
     ('step service with 2^31-1 steps', 'refused, the node keeps answering',
      ['tests/test_nodes.py::test_paused_simulator_steps_deterministically']),
-    ('runner output closed (piped into head); runner SIGKILLed', 'nodes stopped, exit 1; nodes die',
+    ('runner output closed (piped into head); runner SIGKILLed',
+     'nodes stopped, exit 1; nodes die',
      ['tests/test_runner_ends.py']),
     ('participant on the eth0 address', 'discovers nothing, records nothing (+ control)',
      ['tests/test_dds_loopback.py::test_outside_participant_gets_nothing']),
