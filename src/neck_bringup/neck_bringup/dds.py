@@ -60,8 +60,7 @@ def reserve_domain(candidates=MAIN_JOB_DOMAINS):
             return domain, reservation
         except OSError:
             reservation.close()
-    raise RuntimeError(f'every ROS domain in {candidates.start}-{candidates.stop - 1} is '
-                       'in use by another run')
+    raise RuntimeError('every candidate ROS domain is in use by another run')
 
 
 def confine_to_loopback(env):

@@ -15,14 +15,25 @@ import sys
 import threading
 import time
 
-from neck_bringup.dds import confine_to_loopback
+from neck_bringup.dds import confine_to_loopback, reserve_domain
 
 _domain_counter = itertools.count()
+_reservations = []  # held until the process ends: no other test process gets these domains
 
 
 def unique_domain_id():
-    """Return a ROS domain id (1..200) that differs between concurrent test processes."""
-    return 1 + (os.getpid() * 7 + next(_domain_counter) * 13) % 200
+    """
+    Return a ROS domain id (1..200) no other process of the project holds.
+
+    Candidates start at a pid-dependent place; each is reserved through
+    neck_bringup.dds.reserve_domain (a loopback socket), so concurrent test processes and
+    main jobs (215-232) never share a domain.
+    """
+    start = (os.getpid() * 7 + next(_domain_counter) * 13) % 200
+    candidates = [1 + (start + k) % 200 for k in range(200)]
+    domain, reservation = reserve_domain(candidates)
+    _reservations.append(reservation)
+    return domain
 
 
 def ros_environment(domain_id, extra=None):
