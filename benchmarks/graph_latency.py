@@ -18,10 +18,18 @@ answers (solve_time). Sequences:
 
 Printed per sequence: loads, answered, skipped (load_policy keep_latest), round-trip median /
 p99 / max and solve median / p99 [ms] of the solved ones; last, `p99 round trip: X ms (all
-sequences)`. Usage:
+sequences)`.
+
+With --overload it runs the overload table instead, with a recorder taking the loads and
+answers into a bag: slowly varying loads at 100, 1000 and 5000 loads/s for
+--overload-seconds each (then 10 s for late answers), per rate: sent, solved, skipped
+(counted, keep_latest), unanswered, and how many loads and answers the bag holds; then
+flexion loads of 1e4, 1e6, 1e30 and 1e200 N one at a time with their status and round trip.
+Usage:
 
     python benchmarks/graph_latency.py [--static-model paper|atlas] [--count 100]
                                        [--load-policy queue|keep_latest]
+                                       [--overload [--overload-seconds 10]]
 """
 
 import argparse
@@ -127,8 +135,13 @@ def main():
     parser.add_argument('--load-policy', default='queue', choices=['queue', 'keep_latest'],
                         help="the allocator's load_policy (keep_latest: SKIPPED answers are "
                              'counted, not timed)')
+    parser.add_argument('--overload', action='store_true',
+                        help='run the overload table (100/1000/5000 loads/s, absurd loads)')
+    parser.add_argument('--overload-seconds', type=float, default=10.0)
     args = parser.parse_args()
     sys.path.insert(0, str(REPO / 'src' / 'neck_bringup'))
+    if args.overload:
+        return overload(args)
     from neck_bringup.testing import start_runner, unique_domain_id
     from neck_muscle_allocator.static_model import STATIC_MODEL_FILES
     domain = unique_domain_id()
@@ -183,6 +196,80 @@ def main():
             client.close()
         for process in processes:
             process.stop()
+
+
+def overload(args):
+    """Run the overload table (see the module docstring); return 0."""
+    import tempfile
+    import numpy as np
+    from neck_bringup import bag_tools
+    from neck_bringup.testing import start_runner, unique_domain_id
+    from neck_muscle_allocator.allocator import MuscleAllocator
+    from neck_muscle_allocator.static_model import STATIC_MODEL_FILES, StaticModel
+    domain = unique_domain_id()
+    unit = MuscleAllocator(StaticModel.load(STATIC_MODEL_FILES[args.static_model]),
+                           'full').unit_direction('flexion')
+    folder = pathlib.Path(tempfile.mkdtemp(prefix='overload_'))
+    bag = folder / 'bag'
+    topics = ('["/neck/desired_head_load:geometry_msgs/msg/WrenchStamped",'
+              '"/neck/muscle_activations:neck_msgs/msg/MuscleActivations"]')
+    processes = [
+        start_runner(['node', 'neck_sim', 'simulator'], domain, name='simulator'),
+        start_runner(['node', 'neck_muscle_allocator', 'allocator', '--param',
+                      f'static_model_file:={STATIC_MODEL_FILES[args.static_model]}',
+                      '--param', f'load_policy:={args.load_policy}'], domain, name='allocator'),
+        start_runner(['node', 'neck_bringup', 'recorder', '--param', f'output:={bag}',
+                      '--param', f'topics:={topics}'], domain, name='recorder')]
+    client = None
+    rows, absurd = [], []
+    try:
+        for process, pattern in zip(processes, ('nv = ', 'listening', 'recording into')):
+            process.wait_for_line(pattern, timeout=60.0)
+        client = Client(domain)
+        client.probe.wait_for_subscribers(client.publisher, count=2)  # allocator, recorder
+        client.wait([client.publish(unit * 10.0)], 10.0)
+        for rate in (100, 1000, 5000):
+            count = int(rate * args.overload_seconds)
+            print(f'{rate} loads/s for {args.overload_seconds:g} s ...', file=sys.stderr)
+            stamps, start = [], time.monotonic()
+            for k in range(count):
+                while time.monotonic() < start + k / rate:
+                    pass
+                stamps.append(client.publish(unit * 50.0 * (1.0 + 0.2 * np.sin(k / 100.0))))
+            client.wait(stamps, 10.0)
+            statuses = [client.answers[s][2] for s in stamps if s in client.answers]
+            rows.append((rate, stamps, len(statuses),
+                         sum(1 for st in statuses if st == SKIPPED)))
+        for magnitude in (1e4, 1e6, 1e30, 1e200):
+            stamp = client.publish(unit * magnitude)
+            client.wait([stamp], 10.0)
+            answer = client.answers.get(stamp)
+            absurd.append((magnitude, answer))
+    finally:
+        if client is not None:
+            client.close()
+        for process in reversed(processes):
+            process.stop()
+    in_bag = {'/neck/desired_head_load': set(), '/neck/muscle_activations': set()}
+    for topic, _, message in bag_tools.read_messages(bag, topics=list(in_bag)):
+        in_bag[topic].add(message.header.stamp.sec * 10 ** 9 + message.header.stamp.nanosec)
+    print(f'load_policy {args.load_policy}; bag {bag}')
+    print(f'{"rate/s":>7s} {"sent":>6s} {"answered":>8s} {"solved":>7s} {"skipped":>7s} '
+          f'{"unanswered":>10s} {"loads in bag":>12s} {"answers in bag":>14s}')
+    for rate, stamps, answered, skipped in rows:
+        loads_in_bag = sum(1 for s in stamps if s in in_bag['/neck/desired_head_load'])
+        answers_in_bag = sum(1 for s in stamps if s in in_bag['/neck/muscle_activations'])
+        print(f'{rate:7d} {len(stamps):6d} {answered:8d} {answered - skipped:7d} '
+              f'{skipped:7d} {len(stamps) - answered:10d} {loads_in_bag:12d} '
+              f'{answers_in_bag:14d}')
+    names = {0: 'OK', 1: 'INFEASIBLE', 2: 'INVALID_INPUT', 3: 'SOLVER_ERROR', 4: 'SKIPPED'}
+    for magnitude, answer in absurd:
+        if answer is None:
+            print(f'{magnitude:9.0e} N flexion: no answer within 10 s')
+        else:
+            print(f'{magnitude:9.0e} N flexion: {names.get(answer[2], answer[2])}, solve '
+                  f'{1e3 * answer[1]:.1f} ms')
+    return 0
 
 
 if __name__ == '__main__':
