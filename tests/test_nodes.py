@@ -216,3 +216,20 @@ def test_the_remapped_name_a_node_checks_for(argv, expected):
     """The duplicate check looks for the name and namespace the remaps give the node."""
     from neck_sim.node_support import resolved_node_name
     assert resolved_node_name('neck_simulator', args=['simulator', *argv]) == expected
+
+
+def test_loads_lost_on_the_way_are_reported(allocator_node, probe):
+    """A sender whose history overwrites unacknowledged loads: the allocator says how many."""
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    shallow = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2,
+                         reliability=ReliabilityPolicy.RELIABLE)
+    probe.subscribe('/neck/muscle_activations', MuscleActivations, QOS)
+    publisher = probe.node.create_publisher(WrenchStamped, '/neck/desired_head_load', shallow)
+    probe.wait_for_subscribers(publisher)
+    call(probe, ComputeMvc, '/neck/compute_mvc', ComputeMvc.Request())  # node is up
+    for _ in range(3000):  # far faster than the allocator reads: the depth-2 history drops
+        publisher.publish(_load(2000.0))
+    match = allocator_node.wait_for_line(r'(\d+) loads lost before they reached the allocator')
+    assert int(match.group(1)) > 0
+    answered = len(probe.received.get('/neck/muscle_activations', []))
+    assert answered < 3000  # the ones that did arrive are answered; the rest is reported

@@ -96,8 +96,11 @@ class AllocatorNode(Node):
             self._worker.start()
         self.load_subscription = self.create_subscription(
             WrenchStamped, interface.DESIRED_HEAD_LOAD,
-            self._on_load if self.load_policy == 'queue' else self._take_load, LOSSLESS,
-            callback_group=MutuallyExclusiveCallbackGroup())
+            self._receive_load, LOSSLESS, callback_group=MutuallyExclusiveCallbackGroup())
+        # Loads lost before they arrived (a sender's history overwrote them unacknowledged):
+        # gaps in the DDS publication sequence numbers of the load topic's single publisher.
+        self.lost_loads = 0
+        self._last_sequence = None
         self.create_service(ComputeMvc, interface.COMPUTE_MVC, self._on_mvc,
                             callback_group=MutuallyExclusiveCallbackGroup())
         self.answered = 0
@@ -149,6 +152,30 @@ class AllocatorNode(Node):
         self.publisher.publish(self.to_message(result, msg))
         self.answered += 1
         self.published[self.publisher.topic_name] = self.answered
+
+    def _receive_load(self, msg, info):
+        """Count loads lost on the way (sequence gaps), then queue or take the load."""
+        self._count_gap(info.get('publication_sequence_number'))
+        if self.load_policy == 'queue':
+            self._on_load(msg)
+        else:
+            self._take_load(msg)
+
+    def _count_gap(self, sequence):
+        # rclpy gives the sequence number but not the publisher: attribute gaps only while one
+        # publisher is matched; a new publisher (its numbers restart) resets the count.
+        if sequence is None or self.load_subscription.get_publisher_count() != 1:
+            self._last_sequence = None
+            return
+        if self._last_sequence is not None and sequence > self._last_sequence + 1:
+            lost = sequence - self._last_sequence - 1
+            before = self.lost_loads
+            self.lost_loads += lost
+            if before == 0 or self.lost_loads // 1000 > before // 1000:
+                self.get_logger().warning(
+                    f'{self.lost_loads} loads lost before they reached the allocator (gaps in '
+                    "the publisher's sequence numbers: its history overwrote them)")
+        self._last_sequence = sequence
 
     def _take_load(self, msg):
         with self._wake:
@@ -214,6 +241,9 @@ class AllocatorNode(Node):
               + json.dumps({self.publisher.topic_name: self.answered}), flush=True)
         if self.load_policy == 'keep_latest':
             print(f'neck_muscle_allocator: {self.skipped} loads skipped (keep_latest)',
+                  flush=True)
+        if self.lost_loads:
+            print(f'neck_muscle_allocator: {self.lost_loads} loads lost before they arrived',
                   flush=True)
 
     def _on_mvc(self, request, response):
