@@ -296,14 +296,20 @@ class BagWriter:
         self.close()
 
 
-def read_messages(path, topics=None, typestore=None):
-    """Yield (topic, timestamp_ns, message) for every message of a bag, in time order."""
-    store = typestore or make_typestore()
+def open_reader(path):
+    """Return an opened rosbags Reader of the bag at `path`; BagError names bag and reason."""
     try:
         reader = Reader(pathlib.Path(path))
         reader.open()
-    except Exception as error:
+    except Exception as error:  # rosbags raises several types; name the bag
         raise BagError(f'cannot open bag {path}: {error}') from error
+    return reader
+
+
+def read_messages(path, topics=None, typestore=None):
+    """Yield (topic, timestamp_ns, message) for every message of a bag, in time order."""
+    store = typestore or make_typestore()
+    reader = open_reader(path)
     try:
         connections = [c for c in reader.connections if topics is None or c.topic in topics]
         for connection, timestamp, raw in reader.messages(connections=connections):

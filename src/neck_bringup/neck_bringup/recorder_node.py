@@ -17,13 +17,13 @@ prints the per-topic counts as one line `recorder: recorded {...}` for tests and
 """
 
 import collections
-import importlib
 import json
 import shutil
 import time
 
 from builtin_interfaces.msg import Time
 from neck_bringup.bag_tools import BagError, BagWriter, FLUSH_PERIOD_S, offered_qos
+from neck_bringup.ros2cli import interface_class
 from neck_msgs.msg import RecorderStatus
 from neck_sim import interface
 from neck_sim.node_support import (DuplicateNodeError, EXIT_DUPLICATE, init_with_stop_flag,
@@ -54,14 +54,10 @@ def _capped(text):
 
 
 def message_class(type_name):
-    """Return the Python class of 'pkg/msg/Type' (also accepts 'pkg/Type')."""
+    """Return (class, 'pkg/msg/Type') of 'pkg/msg/Type' or 'pkg/Type'; ValueError if unknown."""
     parts = type_name.split('/')
-    if len(parts) == 2:
-        parts = [parts[0], 'msg', parts[1]]
-    if len(parts) != 3:
-        raise ValueError(f'bad message type name {type_name!r}')
-    module = importlib.import_module(f'{parts[0]}.{parts[1]}')
-    return getattr(module, parts[2]), '/'.join(parts)
+    full_name = '/'.join([parts[0], 'msg', parts[1]] if len(parts) == 2 else parts)
+    return interface_class(type_name), full_name
 
 
 class Recorder(Node):

@@ -120,7 +120,7 @@ class Cli:
     def __init__(self):
         """Initialise rclpy (confined to loopback like every process of the workspace)."""
         from neck_bringup.dds import confine_to_loopback
-        confine_to_loopback(os.environ)
+        confine_to_loopback(os.environ)  # Cli is also used on its own (tests, scripts)
         import rclpy
         self.rclpy = rclpy
         rclpy.init(args=['ros2', '--ros-args', '--disable-rosout-logs'])
@@ -479,13 +479,8 @@ def cmd_bag(args):
 
 
 def _bag_info(path):
-    from rosbags.rosbag2 import Reader
-    from neck_bringup.bag_tools import BagError
-    try:
-        reader = Reader(pathlib.Path(path))
-        reader.open()
-    except Exception as error:
-        raise BagError(f'cannot open bag {path}: {error}') from error
+    from neck_bringup.bag_tools import open_reader
+    reader = open_reader(path)
     try:
         information = yaml.safe_load((pathlib.Path(path) / 'metadata.yaml').read_text())[
             'rosbag2_bagfile_information']
@@ -522,14 +517,12 @@ def rclpy_qos(qos_list):
 
 
 def _bag_play(args):
-    from rosbags.rosbag2 import Reader
     from rosgraph_msgs.msg import Clock
-    from neck_bringup.bag_tools import BagError
+    from neck_bringup.bag_tools import BagError, open_reader
     try:
-        reader = Reader(pathlib.Path(args.bag))
-        reader.open()
-    except Exception as error:
-        print(f'[ERROR] {BagError(f"cannot open bag {args.bag}: {error}")}', file=sys.stderr)
+        reader = open_reader(args.bag)
+    except BagError as error:
+        print(f'[ERROR] {error}', file=sys.stderr)
         return 1
     cli = Cli()
     try:
@@ -607,6 +600,14 @@ def _bag_record(args):
     return 0
 
 
+def _verbs(commands, name, helptext):
+    """Add the command `name` and return the subparsers of its verbs (one is required)."""
+    command = commands.add_parser(name, help=helptext)
+    verbs = command.add_subparsers(dest='verb', metavar='Commands')
+    verbs.required = True
+    return verbs
+
+
 def build_parser():
     """Return the argument parser of the ros2 command."""
     parser = argparse.ArgumentParser(prog='ros2', description='ros2 is an extensible '
@@ -620,9 +621,7 @@ def build_parser():
     run.add_argument('argv', nargs=argparse.REMAINDER,
                      help='Pass arbitrary arguments to the executable (--ros-args ...)')
 
-    topic = commands.add_parser('topic', help='Various topic related sub-commands')
-    verbs = topic.add_subparsers(dest='verb', metavar='Commands')
-    verbs.required = True
+    verbs = _verbs(commands, 'topic', 'Various topic related sub-commands')
     listing = verbs.add_parser('list', help='Output a list of available topics')
     listing.add_argument('-t', '--show-types', action='store_true')
     info = verbs.add_parser('info', help='Print information about a topic')
@@ -647,16 +646,12 @@ def build_parser():
     hz.add_argument('--window', '-w', type=int, default=10000)
     hz.add_argument('--duration', type=float, help='[s] stop after this long')
 
-    node = commands.add_parser('node', help='Various node related sub-commands')
-    verbs = node.add_subparsers(dest='verb', metavar='Commands')
-    verbs.required = True
+    verbs = _verbs(commands, 'node', 'Various node related sub-commands')
     verbs.add_parser('list', help='Output a list of available nodes')
     node_info = verbs.add_parser('info', help='Output information about a node')
     node_info.add_argument('node')
 
-    param = commands.add_parser('param', help='Various param related sub-commands')
-    verbs = param.add_subparsers(dest='verb', metavar='Commands')
-    verbs.required = True
+    verbs = _verbs(commands, 'param', 'Various param related sub-commands')
     param_list = verbs.add_parser('list', help='Output a list of available parameters')
     param_list.add_argument('node', nargs='?')
     for verb, helptext in (('get', 'Get parameter'), ('describe', 'Show descriptive '
@@ -671,9 +666,7 @@ def build_parser():
     dump = verbs.add_parser('dump', help='Show all of the parameters of a node in YAML')
     dump.add_argument('node')
 
-    service = commands.add_parser('service', help='Various service related sub-commands')
-    verbs = service.add_subparsers(dest='verb', metavar='Commands')
-    verbs.required = True
+    verbs = _verbs(commands, 'service', 'Various service related sub-commands')
     service_list = verbs.add_parser('list', help='Output a list of available services')
     service_list.add_argument('-t', '--show-types', action='store_true')
     call = verbs.add_parser('call', help='Call a service')
@@ -682,9 +675,7 @@ def build_parser():
     call.add_argument('values', nargs='?', default='{}')
     call.add_argument('--timeout', type=float, default=600.0, help='[s] wait for the answer')
 
-    bag = commands.add_parser('bag', help='Various rosbag related sub-commands')
-    verbs = bag.add_subparsers(dest='verb', metavar='Commands')
-    verbs.required = True
+    verbs = _verbs(commands, 'bag', 'Various rosbag related sub-commands')
     for verb, helptext in (('info', 'Print information about a bag to the screen'),
                            ('reindex', 'Reconstruct metadata of a bag (after a crash)')):
         verbs.add_parser(verb, help=helptext).add_argument('bag')
@@ -706,6 +697,10 @@ def build_parser():
 def main(argv=None):
     """Entry point of the ros2 command; returns the exit code."""
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    # Every participant this command starts or execs stays on loopback (also when run as
+    # `python -m neck_bringup.ros2cli` without env.sh).
+    from neck_bringup.dds import confine_to_loopback
+    confine_to_loopback(os.environ)
     if args.command == 'run':
         return cmd_run(args)
     if args.command == 'bag':
