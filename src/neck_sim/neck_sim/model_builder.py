@@ -3,7 +3,8 @@ Write the MJCF of the neck from the data tables (deterministic: same tables, sam
 
 Skeleton: T1 fixed to the world, then C7, C6, C5, C4, C3, C2, C1 and the skull in a chain;
 each of the 8 intervertebral joints has 6 DOF (3 slides, then 3 hinges about x, y, z of the
-lower body's frame, at the HYOID joint centre), so nv = 48 (de Bruijn et al. 2016, section 1).
+lower body's frame, through the centre of the joint's 6-DOF law, joint_centres.csv), so
+nv = 48 (de Bruijn et al. 2016, section 1). The body frames keep HYOID's origins.
 Hinges instead of a ball joint give each rotation axis a named readout and its own passive
 law. Muscle paths are spatial tendons through sites fixed to the bodies.
 
@@ -86,8 +87,12 @@ def box_inertia(mass, extent):
 class NeckModelData:
     """The tables the builder needs, loaded and checked."""
 
-    def __init__(self, data_dir=DATA_DIR, mesh_dir=None):
-        """Load hyoid_bodies.csv; `mesh_dir` (default data_dir/meshes) holds the STL meshes."""
+    def __init__(self, data_dir=DATA_DIR, mesh_dir=None, joint_centres=True):
+        """
+        Load hyoid_bodies.csv and joint_centres.csv; `mesh_dir` (default data_dir/meshes).
+
+        joint_centres=False skips joint_centres.csv (for its generator, neck_sim.segmentation).
+        """
         self.data_dir = pathlib.Path(data_dir)
         self.mesh_dir = pathlib.Path(mesh_dir) if mesh_dir else self.data_dir / 'meshes'
         rows = read_table(self.data_dir / 'hyoid_bodies.csv',
@@ -110,10 +115,36 @@ class NeckModelData:
         for body in CHAIN:
             if body not in self.bodies:
                 raise ModelDataError(f'hyoid_bodies.csv: body {body} missing')
+        self.joint_centres = self._load_joint_centres() if joint_centres else None
         for meshes in MESHES.values():
             for mesh in meshes:
                 if not (self.mesh_dir / f'{mesh}.stl').is_file():
                     raise ModelDataError(f'mesh file not found: {self.mesh_dir / mesh}.stl')
+
+    def _load_joint_centres(self):
+        """Return {upper body: centre of its joint's law in its own frame [m]}."""
+        path = self.data_dir / 'joint_centres.csv'
+        rows = read_table(path, ['joint', 'lower_body', 'upper_body', 'x', 'y', 'z'])
+        centres = {}
+        for number, row in enumerate(rows, start=1):
+            upper = row['upper_body']
+            if upper not in JOINT_NAMES or JOINT_NAMES[upper] != row['joint'] or (
+                    row['lower_body'] != CHAIN[CHAIN.index(upper) - 1]):
+                raise ModelDataError(f'{path}: row {number} ({row["joint"]}): not a joint of '
+                                     f'the chain {"-".join(CHAIN)}')
+            try:
+                point = np.array([float(row[a]) for a in 'xyz'])
+            except ValueError:
+                raise ModelDataError(f'{path}: row {number} ({row["joint"]}): x, y, z must be '
+                                     'numbers') from None
+            if not np.all(np.isfinite(point)) or np.linalg.norm(point) > 0.05:
+                raise ModelDataError(f'{path}: row {number} ({row["joint"]}): centre {point} m '
+                                     'is not finite or lies more than 5 cm from the body frame')
+            centres[upper] = point
+        missing = [JOINT_NAMES[b] for b in CHAIN[1:] if b not in centres]
+        if missing:
+            raise ModelDataError(f'{path}: no centre for {missing}')
+        return centres
 
     def mass_properties(self, body):
         """Return (mass [kg], com in body frame [m]) of a project body (merged parts)."""
@@ -196,7 +227,7 @@ def build_mjcf(data, tables, timestep=1e-3, integrator='implicitfast', include_m
         if body in JOINT_NAMES:
             for suffix, _, axis in AXES:
                 ElementTree.SubElement(element, 'joint', name=f'{JOINT_NAMES[body]}_{suffix}',
-                                       axis=axis, pos='0 0 0',
+                                       axis=axis, pos=_fmt(data.joint_centres[body]),
                                        **{'class': 'translation' if suffix[0] == 't'
                                           else 'rotation'})
         if include_meshes:

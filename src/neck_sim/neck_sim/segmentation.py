@@ -8,7 +8,9 @@ only the HYOID-derived tables and meshes (neck_sim/data) and writes, determinist
   * muscle_segments.csv: 129 right-side segments of 34 muscles, one row per path point,
     with PCSA, mass and the source of every number; the left side is mirrored by the loader;
   * ligaments.csv: tension-only line elements between adjacent bodies;
-  * facets.csv: compression-only facet contacts (point, normal, lever length).
+  * facets.csv: compression-only facet contacts (point, normal, lever length);
+  * joint_centres.csv: the centre of each joint's 6-DOF law (the point its three hinges
+    share), see `joint_centre_rows`.
 
 Rules (de Bruijn, van der Helm and Happee 2016, Multibody Syst Dyn 36:339, section 3; the
 34 x 129 list is the reconstruction of ../shared/spec/neck-model.md section 3):
@@ -146,7 +148,7 @@ class Anatomy:
 
     def __init__(self, data_dir=DATA_DIR):
         """Load the HYOID tables of `data_dir` and derive the landmarks."""
-        self.model_data = NeckModelData(data_dir)
+        self.model_data = NeckModelData(data_dir, joint_centres=False)
         self.origin = {b: self.model_data.bodies[b]['origin'] for b in CHAIN}
         rows = read_table(pathlib.Path(data_dir) / 'hyoid_muscle_points.csv',
                           ['muscle', 'point', 'body', 'x', 'y', 'z', 'max_isometric_force_N'])
@@ -599,6 +601,56 @@ FACET_LEVER = 0.01  # [m] strut length along the facet normal
 # facets would stop extension at once; 0.5 mm lets them engage near the end of the Panjabi
 # 1 N m range). The load-bearing C0-C1 and C1-C2 joints have none.
 FACET_GAP = 0.0005
+ANDERST_TABLE = DATA_DIR / 'validation' / 'icr_anderst2013.csv'
+ANDERST_LEVELS = {'T1_C7': None, 'C7_C6': 'C7-C6', 'C6_C5': 'C6-C5', 'C5_C4': 'C5-C4',
+                  'C4_C3': 'C4-C3', 'C3_C2': 'C3-C2'}
+
+
+def anderst_mean_offset(path=ANDERST_TABLE):
+    """
+    Return Anderst et al. 2013's ICR averaged over C7-C6 ... C3-C2 [m] (anterior, superior).
+
+    The offset is relative to the geometric centre of the lower vertebral body, in its
+    mid-sagittal plane (Anderst's frame). One vector for all five levels.
+    """
+    rows = read_table(path, ['joint', 'superior_mean_mm', 'anterior_mean_mm'])
+    levels = [row for row in rows if row['joint'] in ANDERST_LEVELS.values()]
+    if len(levels) != 5:
+        raise ValueError(f'{path}: expected the five levels C7-C6 ... C3-C2')
+    anterior = np.mean([float(row['anterior_mean_mm']) for row in levels])
+    superior = np.mean([float(row['superior_mean_mm']) for row in levels])
+    return 1e-3 * anterior, 1e-3 * superior
+
+
+def joint_centre_rows(anatomy):
+    """
+    Return the joint_centres.csv rows: the centre of each joint's 6-DOF law.
+
+    In this model the flexion-extension ICR of a lower joint sits where its 6-DOF law is
+    centred (the point about which the three hinges rotate): moving that point moves the ICR
+    by the same amount to within 0.5 mm, and the facets (0.5 mm clearance) and ligaments
+    (10 % slack) do not engage in the ICR protocol. HYOID's joint centres, the body frame
+    origins, lie 5-9 mm posterior of the lower body's centre at C6-C3 (near its posterior
+    wall), which put the model's ICRs 3-6 mm posterior of Anderst 2013's in vivo ICRs.
+    Rule: every disc joint (T1-C7 ... C3-C2) is centred at the lower body's centre plus one
+    offset, Anderst's ICR averaged over the five levels (a calibration of two numbers on ten;
+    the level-to-level differences stay a test). C2-C1 and C1-C0 keep HYOID's centres.
+    Points are given in the upper body's frame (where MuJoCo places the hinges).
+    """
+    anterior, superior = anderst_mean_offset()
+    rows = []
+    for lower, upper in zip(CHAIN, CHAIN[1:]):
+        joint = f'{lower}_{upper}'
+        if joint in ANDERST_LEVELS:
+            centre = anatomy.mark(lower, 'body')[1] + [anterior, 0.0, superior]
+            source = ('lower body centre + Anderst 2013 ICR averaged over C7-C6 ... C3-C2 '
+                      f'({anterior * 1e3:.2f} mm anterior, {superior * 1e3:.2f} mm superior)')
+        else:
+            centre = anatomy.origin[upper]
+            source = f'{HYOID_SOURCE} joint centre'
+        rows.append({'joint': joint, 'lower_body': lower, 'upper_body': upper,
+                     **_xyz('', centre - anatomy.origin[upper]), 'source': source})
+    return rows
 
 
 def ligament_rows(anatomy):
@@ -739,6 +791,9 @@ def render_tables(data_dir=DATA_DIR):
                                  'the left. Force: bilinear in strain (passive.py).'),
         'facets.csv': _render(facet_rows(anatomy), frame + 'Compression-only contact at '
                               'twice the disc compression stiffness; right side, mirrored.'),
+        'joint_centres.csv': _render(joint_centre_rows(anatomy), frame + 'x, y, z: centre '
+                                     "of the joint's 6-DOF law (its hinges' point) in the "
+                                     'upper body frame.'),
         'SEGMENTATION.md': segmentation_markdown(anatomy),
     }
 

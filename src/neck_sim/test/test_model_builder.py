@@ -194,3 +194,53 @@ def test_missing_model_files_are_refused(tmp_path):
     (data / 'meshes' / 'cerv4.stl').unlink()
     with pytest.raises(model_builder.ModelDataError, match='mesh file not found'):
         NeckModel(ModelOptions(data_dir=str(data)))
+
+
+def test_hinges_sit_at_the_joint_centres_of_the_table(neck):
+    """Every joint's three hinges share the point of joint_centres.csv (upper body frame)."""
+    neck, _ = neck
+    model = neck.model
+    for body, centre in neck.data.joint_centres.items():
+        for suffix in ('rx', 'ry', 'rz'):
+            joint = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT,
+                                      f'{model_builder.JOINT_NAMES[body]}_{suffix}')
+            np.testing.assert_allclose(model.jnt_pos[joint], centre, atol=1e-9)
+
+
+def test_disc_joint_centres_follow_the_stated_rule():
+    """Disc joints: lower body centre + Anderst's mean ICR offset; C2-C1, C1-C0: HYOID's."""
+    anatomy = segmentation.Anatomy()
+    anterior, superior = segmentation.anderst_mean_offset()
+    assert anterior == pytest.approx(-2.1e-3) and superior == pytest.approx(2.38e-3)
+    rows = {row['joint']: row for row in segmentation.joint_centre_rows(anatomy)}
+    assert len(rows) == 8
+    for joint in ('T1_C7', 'C7_C6', 'C6_C5', 'C5_C4', 'C4_C3', 'C3_C2'):
+        lower, upper = joint.split('_')
+        world = anatomy.origin[upper] + [float(rows[joint][a]) for a in 'xyz']
+        offset = world - anatomy.mark(lower, 'body')[1]
+        np.testing.assert_allclose(offset, [anterior, 0.0, superior], atol=1e-6)
+    for joint in ('C2_C1', 'C1_skull'):
+        assert [float(rows[joint][a]) for a in 'xyz'] == [0.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize('edit, message', [
+    ((',C5,C4,', ',C5,C9,'), r'row 4 \(C5_C4\): not a joint of the chain'),
+    ((',C5,C4,0.004505,', ',C5,C4,nan_x,'), r'row 4 \(C5_C4\): x, y, z must be numbers'),
+    ((',C5,C4,0.004505,', ',C5,C4,0.5,'), r'row 4 \(C5_C4\): centre .* more than 5 cm'),
+])
+def test_bad_joint_centre_rows_are_named(tmp_path, edit, message):
+    """joint_centres.csv: a wrong body, a non-number, an absurd centre name the row."""
+    data = _copy_data(tmp_path)
+    _edit(data / 'joint_centres.csv', *edit)
+    with pytest.raises(model_builder.ModelDataError, match=message):
+        model_builder.NeckModelData(data)
+
+
+def test_missing_joint_centre_is_refused(tmp_path):
+    """A table without one joint's row is refused, naming the joint."""
+    data = _copy_data(tmp_path)
+    table = data / 'joint_centres.csv'
+    table.write_text(''.join(line for line in table.read_text().splitlines(keepends=True)
+                             if not line.startswith('C4_C3,')))
+    with pytest.raises(model_builder.ModelDataError, match=r"no centre for \['C4_C3'\]"):
+        model_builder.NeckModelData(data)

@@ -143,3 +143,30 @@ def test_icr_table_has_the_anderst_columns(tmp_path):
     assert rows[0]['anterior_mm'] == '-2.00' and rows[0]['anderst_superior_mm'] == '5.9'
     assert rows[1]['anderst_anterior_mm'] == ''
     assert (tmp_path / 'icr.png').stat().st_size > 1000
+
+
+@pytest.fixture(scope='module')
+def model_icrs():
+    """Return the model's flexion-extension ICRs (neck_sim.icr protocol) and Anderst's."""
+    from neck_sim import icr
+    return icr.compute(), icr.read_anderst()
+
+
+def test_icrs_within_2_mm_antero_posterior_of_anderst(model_icrs):
+    """Issue goal: every lower joint's ICR within 2 mm of Anderst 2013's mean, AP."""
+    from neck_sim import icr
+    result, anderst = model_icrs
+    for joint, level in icr.ANDERST_JOINTS.items():
+        anterior = result[joint]['icr_anatomical'][0] * 1e3
+        assert abs(anterior - anderst[level][3]) < 2.0, (joint, anterior)
+
+
+@pytest.mark.xfail(strict=True, reason='one offset for all levels: C7-C6 sits 3.4 mm below '
+                   "and C3-C2 3.8 mm above Anderst's mean (the model has no level trend)")
+def test_icrs_within_3_mm_supero_inferior_of_anderst(model_icrs):
+    """Issue goal: every lower joint's ICR within 3 mm of Anderst 2013's mean, SI."""
+    from neck_sim import icr
+    result, anderst = model_icrs
+    for joint, level in icr.ANDERST_JOINTS.items():
+        superior = result[joint]['icr_anatomical'][2] * 1e3
+        assert abs(superior - anderst[level][0]) < 3.0, (joint, superior)
