@@ -12,6 +12,14 @@ GROUPS = set(StaticModel.load().muscle_groups)
 REPO = pathlib.Path(__file__).resolve().parents[3]
 
 
+def report_flexion_mvc():
+    """Return the full-equilibrium flexion MVC [N] of docs/static_model/mvc.csv."""
+    import csv
+    with open(REPO / 'docs' / 'static_model' / 'mvc.csv', newline='') as handle:
+        return next(float(row['full']) for row in csv.DictReader(handle)
+                    if row['direction'] == 'flexion')
+
+
 def write(tmp_path, text, name='s.yaml'):
     """Write a sweep description into tmp_path; return its path."""
     path = tmp_path / name
@@ -140,7 +148,7 @@ def test_evaluate_mvc_and_moment_arms():
     """
     nominal = sweep_variant.evaluate({}, ['mvc', 'moment_arms'])
     assert set(sweep_variant.output_columns(['mvc', 'moment_arms'])) <= set(nominal)
-    assert nominal['mvc_full.flexion'] == pytest.approx(208.1, abs=0.5)
+    assert nominal['mvc_full.flexion'] == pytest.approx(report_flexion_mvc(), abs=0.05)
     assert 0 < nominal['ackland_within_1sd'] <= nominal['ackland_rows']
     stronger = sweep_variant.evaluate({'sigma_max': 8.4e5}, ['mvc'])
     extension = stronger['mvc_full.extension'] / nominal['mvc_full.extension']
@@ -199,6 +207,7 @@ def test_studies_report_from_results(tmp_path):
     report = sweep_studies.write(results, tmp_path / 'out')
     text = report.read_text()
     assert '## MVC against sigma_max' in text and 'antero-posterior' in text
-    assert '| 70 | 208.1 |' in text  # the nominal row of the sigma_max table
+    # The nominal row of the sigma_max table is the static model report's MVC.
+    assert f'| 70 | {report_flexion_mvc():.1f} |' in text
     for plot in ('sigma_max.png', 'icr_shift.png'):
         assert (tmp_path / 'out' / plot).stat().st_size > 1000

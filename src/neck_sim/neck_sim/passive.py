@@ -23,8 +23,14 @@ axial rotation [rad]):
     The curve's b follows from the slope K at th1 (C1 continuity);
   * C2-C1 and C1-C0 have no disc. The spec gives them ligaments and facets only; this model
     also gives them a lumped ligament-capsule law of the same form (Panjabi rotations, with
-    K = 2 M1/th1, and Table 1's shear and tension stiffness), because its ligament and facet
-    geometry is estimated, not measured (a stated deviation, see the model README);
+    K = 2 M1/th1, and Table 1's shear, tension and compression stiffness), because its
+    ligament and facet geometry is estimated, not measured (a stated deviation, see the model
+    README). The compression term makes them load-bearing, as the lateral atlanto-axial and
+    atlanto-occipital joints are (they carry the head's weight and the muscles' compression
+    to the spine): with the nearly horizontal facet struts alone, 100 N on the skull
+    shortened C2-C1 by 12.8 mm and 300 N by 23 mm, against 0.2 mm per disc below. Their
+    compression stiffness is not measured; the disc law is an estimate of the right order
+    (articular cartilage joints of about the disc's area);
   * T1-C7 (not tested by Panjabi) takes the C6-C7 values.
 
 Ligaments (tension-only, bilinear elastic as in the cervical FE literature): strain
@@ -179,6 +185,8 @@ class IntervertebralLaws:
                         slope[j, a, s] = FLEXION_SLOPE_RATIO * REFERENCE_MOMENT / th1
         self.rotation = RotationLaw(theta1.reshape(-1, 2), slope.reshape(-1, 2))
         self.has_disc = np.array([joint in DISC_JOINTS for joint in JOINTS])
+        # Every joint bears compression (the upper ones through their lumped law: see above).
+        self.bears_compression = np.ones(len(JOINTS), dtype=bool)
 
     def stiffness(self, qpos):
         """Return the 48 local stiffnesses -dQ_i/dq_i [N/m, N m/rad] (>= 0) at `qpos`."""
@@ -187,7 +195,7 @@ class IntervertebralLaws:
         stiffness = np.empty_like(q)
         stiffness[:, 0] = np.where(tx > 0, SHEAR_ANTERIOR, SHEAR_POSTERIOR)
         stiffness[:, 1] = SHEAR_LATERAL
-        compression = np.where(self.has_disc, compression_stiffness(-tz), 0.0)
+        compression = np.where(self.bears_compression, compression_stiffness(-tz), 0.0)
         stiffness[:, 2] = np.where(tz > 0, TENSION, compression)
         stiffness[:, 3:] = self.rotation.stiffness(q[:, 3:].reshape(-1)).reshape(-1, 3)
         return stiffness.reshape(-1)
@@ -199,8 +207,7 @@ class IntervertebralLaws:
         force = np.empty_like(q)
         force[:, 0] = -np.where(tx > 0, SHEAR_ANTERIOR, SHEAR_POSTERIOR) * tx
         force[:, 1] = -SHEAR_LATERAL * ty
-        # Compression of the upper joints is carried by their facet contacts only.
-        compression = np.where(self.has_disc, compression_force(-tz), 0.0)
+        compression = np.where(self.bears_compression, compression_force(-tz), 0.0)
         force[:, 2] = np.where(tz > 0, -TENSION * tz, compression)
         force[:, 3:] = self.rotation.moment(q[:, 3:].reshape(-1)).reshape(-1, 3)
         return force.reshape(-1)

@@ -591,10 +591,14 @@ LIGAMENT_TYPES = {
     'ALAR': (*_CL_LAW, 'estimate: as the joint capsules'),
 }
 SLACK_STRAIN = 0.10  # tuned: ligaments engage beyond the Panjabi 1 N m range (passive.py)
-# Tuned for the C2-C1 ligaments: with 10 % the stiff capsules (one 32.9 MPa modulus, no toe
-# region) stop C1-C2 axial rotation at 48.7 deg left+right against Panjabi's 56.7 (4.8);
-# 25 % gives 53.9. The atlanto-axial capsules are the laxest of the spine.
-ATLANTOAXIAL_SLACK_STRAIN = 0.25
+# Tuned for the upper ligaments once the C2-C1 and C1-C0 laws bear compression (passive.py):
+# a joint that can no longer sink under its ligaments stretches them further, and with the
+# C2-C1 slack at 25 % (the value before) the capsules held C1-C2 axial rotation to 46.1 deg
+# left+right against Panjabi's 56.7 (SD 4.8); 35 % gave 50.2, 50 % gives 55.4. With 10 % at
+# C1-C0, C0-C1 flexion-extension reached 21.4 deg against 27.4 (3.7); 20 % gives 26.5. The
+# atlanto-axial capsules are the laxest of the spine (about 40 deg of rotation each way).
+ATLANTOAXIAL_SLACK_STRAIN = 0.5
+OCCIPITAL_SLACK_STRAIN = 0.20
 FACET_ANGLE = np.radians(45.0)  # inclination of C2-T1 facets to the transverse plane
 FACET_LEVER = 0.01  # [m] strut length along the facet normal
 # [m] clearance of the C2-T1 facets before contact (estimate: with no clearance the 45 deg
@@ -660,7 +664,8 @@ def ligament_rows(anatomy):
 
     def add(name, kind, lower, upper, side=True):
         toe_rigidity, rigidity, transition, source = LIGAMENT_TYPES[kind]
-        slack = ATLANTOAXIAL_SLACK_STRAIN if name.startswith('C2_C1_') else SLACK_STRAIN
+        slack = {'C2_C1_': ATLANTOAXIAL_SLACK_STRAIN, 'C1_C0_': OCCIPITAL_SLACK_STRAIN}.get(
+            name[:6], SLACK_STRAIN)
         rows.append({'ligament': name, 'type': kind, 'paired': int(side),
                      'lower_body': lower[0], 'upper_body': upper[0],
                      **_xyz('lower', lower[1] - anatomy.origin[lower[0]]),

@@ -58,10 +58,6 @@ def test_unknown_fixture_is_refused():
         NeckModel(ModelOptions(fixture='welded'))
 
 
-@pytest.mark.xfail(strict=True, reason='the C2-C1 and C1-C0 joints carry compression only by '
-                   'facet struts whose normals point at the joint centres, nearly horizontal '
-                   '(vertical share 0.30 and 0.41): 300 N on the skull compresses C2-C1 by '
-                   'about 23 mm (issue 10 note)')
 def test_upper_joints_carry_axial_load(vertical_free):
     """300 N of head compression shortens each upper joint by less than 1 mm, as a disc."""
     sim = NeckSimulation(vertical_free)
