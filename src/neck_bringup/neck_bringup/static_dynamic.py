@@ -41,7 +41,7 @@ AXES = ('Fx', 'Fy', 'Fz', 'Mx', 'My', 'Mz')
 
 
 def run_protocol(protocol, static_model, variant=None, progress=print, fixture='rigid',
-                 neck_model=None):
+                 neck_model=None, tolerance=0.01):
     """
     Play `protocol` in the dynamic model; return (results, traces).
 
@@ -49,13 +49,14 @@ def run_protocol(protocol, static_model, variant=None, progress=print, fixture='
     comparison figures, settled, settling_time [s], rotations (8, 3) [deg], skull motion
     [mm, deg], unstable_modes and softest_dof at neutral); fixture: 'rigid' or
     'vertical_free' (see the module docstring); neck_model: a NeckModel built with that
-    fixture (default: the shipped model); traces: {label: (times [s], loads (n, 6))}
-    over each whole hold.
+    fixture (default: the shipped model); tolerance: the allocator's band (fraction of
+    |M_des| per equilibrium row, the paper's 1 % by default); traces: {label: (times [s],
+    loads (n, 6))} over each whole hold.
     """
     from neck_muscle_allocator.allocator import MuscleAllocator
     from neck_sim.simulation import ModelOptions, NeckModel, NeckSimulation
     from neck_sim.stability import held_stability
-    allocator = MuscleAllocator(static_model, variant or protocol.variant)
+    allocator = MuscleAllocator(static_model, variant or protocol.variant, tolerance=tolerance)
     neck = neck_model or NeckModel(ModelOptions(fixture=fixture))
     sim = NeckSimulation(neck)
     sim.set_fixture(True)

@@ -58,3 +58,35 @@ def test_vertical_free_fixture_run_reports_it(tmp_path):
     expected = static_dynamic.joint_moment_deviation(model.load_map, result['static'],
                                                      result['dynamic'])
     assert f'| {100 * expected:.1f} % |' in text
+
+
+def test_design_tradeoff_row_and_table(tmp_path):
+    """One design on a one-step protocol: figures from the run and the MVC; the table."""
+    from neck_bringup import design_tradeoff
+    from neck_muscle_allocator.static_model import STATIC_MODEL_FILES
+    from neck_sim.simulation import ModelOptions, NeckModel
+    protocol = Protocol('one_step', 'full', 0.2,
+                        [Step('extension_50', 1.0, direction='extension', fraction=0.5)])
+    static_models = {'paper': StaticModel.load(STATIC_MODEL_FILES['paper'])}
+    models = {'vertical_free': NeckModel(ModelOptions(fixture='vertical_free'))}
+    row = design_tradeoff.evaluate(('paper', 'vertical_free', 0.01), protocol, static_models,
+                                   models, progress=None)
+    results, _ = static_dynamic.run_protocol(protocol, static_models['paper'],
+                                             fixture='vertical_free',
+                                             neck_model=models['vertical_free'], progress=None)
+    assert row['max_deviation_percent'] == row['mean_deviation_percent'] == (
+        100 * results[0]['figures']['relative_deviation'])
+    strength = design_tradeoff.strength(static_models['paper'], 0.01)
+    assert row['mvc_flexion'] == strength['flexion'][0]
+    assert row['reduction_extension_percent'] == 100 * (1 - strength['extension'][0]
+                                                        / strength['extension'][1])
+    # A tighter band can only lower the strength.
+    tighter = design_tradeoff.strength(static_models['paper'], 0.001)
+    assert all(tighter[d][0] <= strength[d][0] + 1e-6 for d in strength)
+    path = design_tradeoff.write([row, dict(row, band_percent=0.1, mvc_in_range=False)],
+                                 tmp_path)
+    text = path.read_text()
+    assert '| paper | vertical_free | 1 % |' in text
+    assert '| paper | vertical_free | 0.1 % |' in text
+    assert text.count('| yes |') == int(row['mvc_in_range'])
+    assert (tmp_path / 'tradeoff.csv').is_file()
