@@ -4,7 +4,12 @@
     timestep: 0.001          # [s] implicitfast; equal to RK4 at 2e-5 s (benchmarks/sim_speed.py)
     publish_rate: 100.0      # [Hz of simulated time]
     real_time_factor: 0.0    # 0: as fast as possible (validation runs); 1.0 for real time
-    mode: isometric          # skull welded at the head COG (de Bruijn et al. 2016, sec. 7)
+    mode: isometric          # skull held at the head COG (de Bruijn et al. 2016, sec. 7)
+    # Held in five directions, free vertically: a subject's head pushes against a pad, not a
+    # weld, so the spine carries the muscles' compression, as the static model assumes.
+    # 'rigid' (the paper's weld) puts that compression into the fixture instead (see
+    # docs/verification/tradeoff/tradeoff.md).
+    fixture: vertical_free
     start_paused: true       # the experiment resumes it once the recorder listens
 /**/neck_muscle_allocator:
   ros__parameters:

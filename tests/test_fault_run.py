@@ -34,7 +34,8 @@ def run(tmp_path_factory):
     env['NECK_REPO'] = str(REPO)
     process = subprocess.Popen(
         [sys.executable, '-m', 'neck_bringup.main_job', '--protocol', str(PROTOCOL),
-         '--bag', str(bag), '--timeout', '600'], cwd=REPO, env=env, stdout=subprocess.PIPE,
+         '--bag', str(bag), '--timeout', '600', '--static-model', 'atlas'], cwd=REPO, env=env,
+        stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT, text=True)
     lines, killed = [], []
     timer = threading.Timer(800, process.kill)

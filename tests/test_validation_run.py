@@ -8,7 +8,9 @@ the recorder, experiment runner). The test then checks, from the bag alone:
     settled, and the validator's deviations agree with a recomputation from the raw
     /neck/head_wrench samples in the bag;
   * the deviation target (< 5 %) — a known failure of the current model, kept as a strict
-    xfail so that it turns into a failure the day it passes (and the marker must go).
+    xfail so that it turns into a failure the day it passes (and the marker must go);
+  * the in-process verification (neck_bringup.static_dynamic) gives the graph's deviations.
+The main job runs both static models (atlas, then paper), one graph run and bag each.
 """
 
 import json
@@ -27,28 +29,49 @@ DIRECTIONS = {'flexion_50', 'extension_50', 'lateral_left_50', 'axial_rotation_r
               'extension_100'}
 
 
+MODELS = ('atlas', 'paper')  # the main job's default: this project's model, the paper's
+
+
 @pytest.fixture(scope='module')
 def run(tmp_path_factory):
-    """Run the main job on the short protocol once; return (exit code, output, bag)."""
+    """Run the main job on the short protocol once; return (exit code, output, bags, report)."""
     bag = tmp_path_factory.mktemp('validation') / 'bag'
     env = ros_environment(unique_domain_id())
     env['NECK_REPO'] = str(REPO)
     result = subprocess.run(
         [sys.executable, '-m', 'neck_bringup.main_job', '--protocol', str(PROTOCOL),
          '--bag', str(bag), '--timeout', '600'], cwd=REPO, env=env, capture_output=True,
-        text=True, timeout=900)
-    return result.returncode, result.stdout + result.stderr, bag
+        text=True, timeout=1200)
+    bags = {model: pathlib.Path(f'{bag}_{model}') for model in MODELS}
+    return result.returncode, result.stdout + result.stderr, bags, pathlib.Path(f'{bag}_report')
 
 
 def test_run_completes_and_bag_is_complete(run):
-    """Exit 0; every topic's bag count equals the count its publishers reported."""
-    code, output, bag = run
+    """Exit 0; for each static model, every topic's bag count equals its publishers' count."""
+    code, output, bags, _ = run
     assert code == 0, output[-3000:]
-    rows = main_job.completeness(bag, output.splitlines())
-    topics = {row[0] for row in rows}
-    assert {'/clock', '/neck/joint_states', '/neck/head_wrench', '/neck/muscle_activations',
-            '/neck/desired_head_load', '/neck/steady_state_comparison'} <= topics
-    assert all(row[3] for row in rows), rows
+    for model, bag in bags.items():
+        rows = main_job.completeness(bag, [])
+        topics = {row[0] for row in rows}
+        assert {'/clock', '/neck/joint_states', '/neck/head_wrench',
+                '/neck/muscle_activations', '/neck/desired_head_load',
+                '/neck/steady_state_comparison'} <= topics, model
+        assert all(row[3] for row in rows), (model, rows)
+
+
+def test_summary_names_each_static_model_and_its_largest_deviation(run):
+    """The summary report: one section per static model, 'Largest deviation: X %' on a line."""
+    _, _, bags, report = run
+    text = (report / 'report.md').read_text()
+    assert 'Head fixture: vertical_free' in text
+    for model, bag in bags.items():
+        assert f'## Static model {model}' in text
+        final = _final(bag)
+        largest = max(row['relative_deviation'] for row in final.values()
+                      if row['relative_deviation'] == row['relative_deviation'])  # not NaN
+        assert f'Largest deviation: {100 * largest:.2f} %' in text
+        own = (pathlib.Path(f'{bag}_report') / 'report.md').read_text()
+        assert '| head fixture | vertical_free |' in own
 
 
 def _final(bag):
@@ -56,17 +79,18 @@ def _final(bag):
 
 
 def test_every_direction_compared_and_settled(run):
-    """Each of the five steps has a settled comparison within the paper's 1 s."""
-    final = _final(run[2])
-    assert DIRECTIONS <= set(final)
-    for label in DIRECTIONS:
-        assert final[label]['settled'], label
-        assert final[label]['settling_time'] <= 1.0
+    """Each of the five steps has a settled comparison within the paper's 1 s, both models."""
+    for model, bag in run[2].items():
+        final = _final(bag)
+        assert DIRECTIONS <= set(final), model
+        for label in DIRECTIONS:
+            assert final[label]['settled'], (model, label)
+            assert final[label]['settling_time'] <= 1.0
 
 
 def test_deviations_agree_with_the_raw_wrench_in_the_bag(run):
     """Recompute each step's measured load from /neck/head_wrench samples (2 % of |static|)."""
-    bag = run[2]
+    bag = run[2]['atlas']
     stamps, wrenches = [], []
     for _, _, msg in bag_tools.read_messages(bag, topics=['/neck/head_wrench']):
         stamps.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
@@ -92,11 +116,12 @@ def test_deviations_agree_with_the_raw_wrench_in_the_bag(run):
     assert checked == len(DIRECTIONS)
 
 
-@pytest.mark.xfail(strict=True, reason='known: the dynamic model deviates 6-71 % from the '
-                   'static model (issue note); the target is < 5 %')
+@pytest.mark.xfail(strict=True, reason='known: the dynamic model deviates up to 13 % (atlas) '
+                   'and 32 % (paper) from the static model on this protocol (issue note); the '
+                   'target is < 5 %')
 def test_deviation_target_five_percent(run):
     """The project's target: every direction within 5 % of the static model's load."""
-    final = _final(run[2])
+    final = _final(run[2]['atlas'])
     assert max(final[label]['relative_deviation'] for label in DIRECTIONS) < 0.05
 
 
@@ -107,25 +132,36 @@ def test_environment_keeps_dds_local():
     assert env['ROS_DOMAIN_ID'] == '123'
 
 
-def test_in_process_verification_reproduces_the_graph(run):
-    """
-    neck_bringup.static_dynamic on the same protocol gives the graph's deviations.
+# Largest gap per step allowed [fraction]; measured over two runs at most 0.05 pp (atlas)
+# and 0.08-0.17 pp (paper, at the MVC step): the graph applies each step's activations
+# 40-50 ms of simulated time late (the experiment's pause reaches a simulator running as
+# fast as it can only then), and the paper model's held neck, with buckling modes, still
+# creeps slowly when the steady-state detector decides.
+IN_PROCESS_GAP = {'atlas': 0.001, 'paper': 0.002}
 
-    Within 0.5 percentage points per step (measured: at most 0.18, at the MVC step, where the
-    graph's allocator solves from another warm start; 0.02 or less at 50 %), so the report in
-    docs/verification is the validation graph's answer without ROS.
+
+@pytest.mark.parametrize('model', MODELS)
+def test_in_process_verification_reproduces_the_graph(run, model):
+    """
+    neck_bringup.static_dynamic on the same protocol and fixture gives the graph's deviations.
+
+    Within 0.1 percentage point per step for this project's model (0.2 for the paper's),
+    so that the report in docs/verification is the validation graph's answer without ROS.
     """
     from neck_bringup import static_dynamic
     from neck_bringup.experiment import load_protocol
-    from neck_muscle_allocator.static_model import StaticModel
-    final = _final(run[2])
-    results, _ = static_dynamic.run_protocol(load_protocol(str(PROTOCOL)), StaticModel.load(),
-                                             progress=None)
+    from neck_muscle_allocator.static_model import STATIC_MODEL_FILES, StaticModel
+    final = _final(run[2][model])
+    fixture = main_job.graph_fixture(REPO / 'config' / 'validation_graph.yaml')
+    results, _ = static_dynamic.run_protocol(load_protocol(str(PROTOCOL)),
+                                             StaticModel.load(STATIC_MODEL_FILES[model]),
+                                             fixture=fixture, progress=None)
     compared = 0
     for result in results:
         if result['label'] in DIRECTIONS:
             graph = final[result['label']]['relative_deviation']
-            assert abs(graph - result['figures']['relative_deviation']) < 0.005, result['label']
+            gap = abs(graph - result['figures']['relative_deviation'])
+            assert gap < IN_PROCESS_GAP[model], (result['label'], graph, gap)
             compared += 1
     assert compared == len(DIRECTIONS)
 

@@ -235,8 +235,9 @@ def write_report(out, rows, complete, protocol, times=None, static_model='paper'
     lines += [
              'Static model vs dynamic model, steady-state isometric head load '
              '(de Bruijn et al. 2016, section 7). Loads in N (N m for axial rotation). '
-             'Fixture Fz: the vertical force of the welded skull on the fixture, which the '
-             "static model's equations do not contain. Off the request: the rest of "
+             'Fixture Fz: the vertical force of the held skull on the fixture (zero when the '
+             "fixture is free vertically), which the static model's equations do not contain. "
+             'Off the request: the rest of '
              '|dynamic - static| over the components the static model has (Fx, Fy; Mx, My, '
              'Mz), which the deviation along the request does not see.', '',
              '| step | requested | static model | dynamic model | deviation | fixture Fz (N) | '
@@ -397,21 +398,111 @@ def check_inputs(protocol, static_model):
     return static_file
 
 
+DEFAULT_STATIC_MODELS = 'atlas,paper'
+FIXTURES = ('rigid', 'vertical_free')
+
+
+def graph_fixture(graph):
+    """Return the simulator's `fixture` parameter in the graph's parameter files."""
+    import yaml
+    fixture = 'rigid'
+    for spec in load_graph(graph):
+        if spec.executable != 'simulator':
+            continue
+        for path in spec.parameters:
+            with open(path) as handle:
+                for entry in (yaml.safe_load(handle) or {}).values():
+                    value = (entry or {}).get('ros__parameters', {}).get('fixture')
+                    fixture = value or fixture
+    return fixture
+
+
+def run_static_model(args, static_model, static_file, protocol, fixture, bag, report):
+    """Run the graph once with one static model; return (exit code, report text or None)."""
+    try:
+        specs = load_graph(args.graph)
+        for spec in specs:
+            if spec.executable == 'validator':
+                spec.param_overrides.append(f'output:={bag}')
+            if spec.executable == 'experiment':
+                spec.param_overrides.append(f'protocol_file:={protocol}')
+            if spec.executable == 'simulator':
+                spec.param_overrides.append(f'fixture:={fixture}')
+            if spec.executable in ('allocator', 'validator') and static_model != 'paper':
+                spec.param_overrides.append(f'static_model_file:={static_file}')
+        tee = Tee(sys.stdout)
+        runner = GraphRunner(specs, out=tee)
+    except RunnerError as error:
+        print(f'main_job: error: {error}', file=sys.stderr)
+        return 2, None
+    print(f'main_job: {protocol.name} on {args.graph}, static model {static_model}, fixture '
+          f'{fixture}, recording {bag}', flush=True)
+    code = runner.run_until_signal(duration=args.timeout)
+    # Completion by exit codes: the runner exits 0 only if the experiment (whose exit ends
+    # the graph) exited 0, i.e. played its protocol to the end, and no node failed.
+    if code != 0 or not runner.completed:
+        reason = (f'the protocol did not complete (runner exit {code}'
+                  + ('' if runner.completed else ', the experiment did not finish') + ')')
+        write_failure_report(report, reason, tee.lines, bag, protocol.stem, static_model)
+        print(f'main_job: {reason}; report in {report}', file=sys.stderr)
+        return 1, None
+    try:
+        complete = completeness(bag, tee.lines)
+        rows = comparisons(bag)
+        times = timing(bag)
+    except bag_tools.BagError as error:
+        print(f'main_job: {error}', file=sys.stderr)
+        return 1, None
+    facts = provenance(protocol, static_file, bag)
+    facts['head fixture'] = fixture
+    text = write_report(report, rows, complete, protocol.stem, times, static_model,
+                        facts=facts, trips=round_trip(tee.lines), bag=bag)
+    print(text)
+    print(f'main_job: report in {report}')
+    lost = [row for row in complete if not row[3]]
+    if lost:
+        print(f'main_job: messages lost: {lost}', file=sys.stderr)
+        return 1, text
+    return (0 if code == 0 else 1), text
+
+
+def write_summary(out, protocol, fixture, entries):
+    """Write the summary report.md of a run over several static models; return its text."""
+    out.mkdir(parents=True, exist_ok=True)
+    lines = [f'# Validation run: {protocol}, static models {", ".join(e[0] for e in entries)}',
+             '', f'Head fixture: {fixture}. One graph run and one bag per static model; each '
+             "model's full report is in its own folder.", '']
+    for name, code, text, report in entries:
+        largest = re.search(r'^Largest deviation: .*$', text or '', re.MULTILINE)
+        lines += [f'## Static model {name}', '',
+                  largest.group(0) if largest else 'Largest deviation: none (the run failed)',
+                  '', f'Exit {code}; report: {report}/report.md', '']
+    text = '\n'.join(lines)
+    (out / 'report.md').write_text(text)
+    return text
+
+
 def main(argv=None):
     """Run the validation graph with a protocol, then check and report the bag."""
     parser = argparse.ArgumentParser(description=__doc__.strip().split('\n')[0])
     parser.add_argument('--graph', default=str(REPO / 'config' / 'validation_graph.yaml'))
     parser.add_argument('--protocol', default=str(REPO / 'config' / 'protocols' / 'paper.yaml'))
     parser.add_argument('--timeout', type=float, default=1800.0,
-                        help='[s] wall-clock limit of the run')
-    parser.add_argument('--bag', help='bag folder (default: bags/main_<time>)')
+                        help='[s] wall-clock limit of each run')
+    parser.add_argument('--bag', help='bag folder (default: bags/main_<time>; with several '
+                                      'static models, one bag <bag>_<model> each)')
     parser.add_argument('--report', help='report folder (default: <bag>_report)')
     parser.add_argument('--domain-id', type=int,
                         help='ROS_DOMAIN_ID of the run (default: a free one of 215-232, '
                              'reserved for the run)')
-    parser.add_argument('--static-model', default='paper',
-                        help="the allocator's static model: 'paper' (21 DOF, de Bruijn 2016), "
-                             "'atlas' (24 DOF, C2-C1 and C1-C0 apart) or a .npz file")
+    parser.add_argument('--static-model', default=DEFAULT_STATIC_MODELS,
+                        help="the allocator's static model(s), comma-separated, one graph run "
+                             "each: 'atlas' (24 DOF, C2-C1 and C1-C0 apart, this project's), "
+                             "'paper' (21 DOF, de Bruijn 2016) or a .npz file (default: "
+                             f'{DEFAULT_STATIC_MODELS})')
+    parser.add_argument('--fixture', choices=FIXTURES,
+                        help="the simulator's head fixture (default: the graph's parameter "
+                             'files, config/validation.yaml)')
     args = parser.parse_args(argv)
     from neck_bringup.dds import reserve_domain
     if args.domain_id is None:
@@ -430,52 +521,28 @@ def main(argv=None):
     report = pathlib.Path(args.report or f'{bag}_report').resolve()
     bag.parent.mkdir(parents=True, exist_ok=True)
     protocol = pathlib.Path(args.protocol).resolve()
+    models = [name.strip() for name in args.static_model.split(',') if name.strip()]
     try:
-        static_file = check_inputs(protocol, args.static_model)
-    except (ProtocolError, StaticModelError) as error:
+        if not models:
+            raise StaticModelError('no static model given')
+        fixture = args.fixture or graph_fixture(args.graph)
+        files = {name: check_inputs(protocol, name) for name in models}
+    except (ProtocolError, StaticModelError, RunnerError) as error:
         print(f'main_job: error: {error}', file=sys.stderr)
         return 2
-    try:
-        specs = load_graph(args.graph)
-        for spec in specs:
-            if spec.executable == 'validator':
-                spec.param_overrides.append(f'output:={bag}')
-            if spec.executable == 'experiment':
-                spec.param_overrides.append(f'protocol_file:={protocol}')
-            if spec.executable in ('allocator', 'validator') and args.static_model != 'paper':
-                spec.param_overrides.append(f'static_model_file:={static_file}')
-        tee = Tee(sys.stdout)
-        runner = GraphRunner(specs, out=tee)
-    except RunnerError as error:
-        print(f'main_job: error: {error}', file=sys.stderr)
-        return 2
-    print(f'main_job: {protocol.name} on {args.graph}, recording {bag}', flush=True)
-    code = runner.run_until_signal(duration=args.timeout)
-    # Completion by exit codes: the runner exits 0 only if the experiment (whose exit ends
-    # the graph) exited 0, i.e. played its protocol to the end, and no node failed.
-    if code != 0 or not runner.completed:
-        reason = (f'the protocol did not complete (runner exit {code}'
-                  + ('' if runner.completed else ', the experiment did not finish') + ')')
-        write_failure_report(report, reason, tee.lines, bag, protocol.stem, args.static_model)
-        print(f'main_job: {reason}; report in {report}', file=sys.stderr)
-        return 1
-    try:
-        complete = completeness(bag, tee.lines)
-        rows = comparisons(bag)
-        times = timing(bag)
-    except bag_tools.BagError as error:
-        print(f'main_job: {error}', file=sys.stderr)
-        return 1
-    text = write_report(report, rows, complete, protocol.stem, times, args.static_model,
-                        facts=provenance(protocol, static_file, bag), trips=round_trip(tee.lines),
-                        bag=bag)
-    print(text)
-    print(f'main_job: report in {report}')
-    lost = [row for row in complete if not row[3]]
-    if lost:
-        print(f'main_job: messages lost: {lost}', file=sys.stderr)
-        return 1
-    return 0 if code == 0 else 1
+    if len(models) == 1:
+        return run_static_model(args, models[0], files[models[0]], protocol, fixture, bag,
+                                report)[0]
+    entries = []
+    for name in models:
+        label = pathlib.Path(name).stem if name.endswith('.npz') else name
+        code, text = run_static_model(args, name, files[name], protocol, fixture,
+                                      pathlib.Path(f'{bag}_{label}'),
+                                      pathlib.Path(f'{bag}_{label}_report'))
+        entries.append((name, code, text, pathlib.Path(f'{bag}_{label}_report')))
+    print(write_summary(report, protocol.stem, fixture, entries))
+    print(f'main_job: summary in {report}')
+    return max(code for _, code, _, _ in entries)
 
 
 if __name__ == '__main__':

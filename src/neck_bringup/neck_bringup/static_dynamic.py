@@ -6,8 +6,8 @@ protocol step, held constant in the dynamic model with the skull held at the hea
 the fixture load sampled at the simulator's publish rate (100 Hz of simulated time), the
 steady state and the deviation decided by the validator's own code
 (neck_bringup.validation: SteadyStateDetector, static_model_load, compare). As in the graph,
-the protocol starts with `settle` seconds at zero activation and the steps follow each other
-without a reset.
+the protocol starts with `settle` seconds under the allocator's answer to a zero head load
+and the steps follow each other without a reset.
 
 Fixtures: 'rigid' (the paper's: the skull welded in all six directions; the fixture then
 takes the spine's compression as well) or 'vertical_free' (the skull welded to a carriage
@@ -57,19 +57,27 @@ def run_protocol(protocol, static_model, variant=None, progress=print, fixture='
     from neck_sim.simulation import ModelOptions, NeckModel, NeckSimulation
     from neck_sim.stability import held_stability
     allocator = MuscleAllocator(static_model, variant or protocol.variant, tolerance=tolerance)
+    # The MVC of each direction from an allocator of its own, as the allocator node's MVC
+    # service has: at a load on the strength limit the QP's answer depends on the solver's
+    # warm start, so the load allocator must see the graph's sequence of loads only.
+    limits = MuscleAllocator(static_model, variant or protocol.variant, tolerance=tolerance)
     neck = neck_model or NeckModel(ModelOptions(fixture=fixture))
     sim = NeckSimulation(neck)
     sim.set_fixture(True)
     steps_per_sample = int(round(SAMPLE_PERIOD / neck.model.opt.timestep))
     start_position = sim.data.site_xpos[neck.head_cog_site].copy()
     start_rotation = sim.data.xmat[neck.skull_id].reshape(3, 3).copy()
+    # As the experiment node: the settle phase holds the allocator's answer to a zero head
+    # load (the activations that carry the head's weight), not zero activation. A held neck
+    # with buckling modes can settle into another equilibrium from another start.
+    sim.set_activation(allocator.allocate(np.zeros(3), np.zeros(3)).activation)
     sim.run(protocol.settle)
     mvc = {}
     results, traces = [], {}
     for number, step in enumerate(protocol.steps, start=1):
         if step.direction:
             if step.direction not in mvc:
-                mvc[step.direction] = allocator.mvc(step.direction)[0]
+                mvc[step.direction] = limits.mvc(step.direction)[0]
             requested = allocator.unit_direction(step.direction) * step.fraction * mvc[
                 step.direction]
         else:
