@@ -25,7 +25,7 @@ os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
 from neck_muscle_allocator.allocator import (  # noqa: E402, I100, I101
     MuscleAllocator, MVC_DIRECTIONS)
-from neck_muscle_allocator.static_model import StaticModel  # noqa: E402
+from neck_muscle_allocator.static_model import STATIC_MODEL_FILES, StaticModel  # noqa: E402
 import numpy as np  # noqa: E402, I201
 import qpsolvers  # noqa: E402, I201
 
@@ -66,8 +66,11 @@ def main(argv=None):
     """Run the benchmark and print the tables."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--count', type=int, default=300, help='loads per sequence')
+    parser.add_argument('--static-model', default='paper', choices=sorted(STATIC_MODEL_FILES),
+                        help="the static model: 'paper' (21 DOF) or 'atlas' (24 DOF)")
     args = parser.parse_args(argv)
-    model = StaticModel.load()
+    model = StaticModel.load(STATIC_MODEL_FILES[args.static_model])
+    print(f'static model {args.static_model} ({len(model.dof_names)} DOF)')
     reference_solver = MuscleAllocator(model, 'full')
     for name, loads in sequences(args.count, reference_solver).items():
         print(f'\n{name} loads ({len(loads)}), full equilibrium:', flush=True)

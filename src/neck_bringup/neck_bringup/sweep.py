@@ -14,10 +14,13 @@ statistics. With --address the tasks go to that existing cluster.
 
 Each variant is evaluated by neck_bringup.sweep_variant.evaluate in a task of its own; rows
 are appended to the results file as the tasks finish (default reports/sweeps/<name>.csv):
-variant_id, status (ok | failed), error, the parameters, the outputs and the per-stage
-times. A re-run skips the variants already in the file (failed ones too, unless
---retry-failed). A progress line on stderr shows done / failed / rate / time left; the last
-line on stdout is `sweep: N variants, M failed, X variants/s`.
+variant_id, status (ok | failed), error, the dynamic model's hash, the parameters, the
+outputs and the per-stage times. A re-run skips the variants already in the file (failed
+ones too, unless --retry-failed) if they were computed with the current model; a file
+computed with another model (or with no model hash) is moved aside to
+<name>.stale-<hash>.csv and every variant runs again. A progress line on stderr shows
+done / failed / rate / time left; the last line on stdout is
+`sweep: N variants, M failed, X variants/s`.
 """
 
 import argparse
@@ -34,7 +37,7 @@ import time
 from neck_bringup import sweep_spec, sweep_variant
 
 ISOLATED_ENV = 'NECK_SWEEP_ISOLATED'
-BASE_COLUMNS = ['variant_id', 'status', 'error']
+BASE_COLUMNS = ['variant_id', 'status', 'error', 'model_hash']
 ERROR_LIMIT = 300  # characters of a failed variant's error kept in the file
 
 
@@ -48,18 +51,41 @@ def result_columns(sweep):
             + sweep_variant.output_columns(sweep.outputs))
 
 
-def read_done(path, columns, retry_failed=False):
-    """Return the variant ids already in the results file `path` (checked against columns)."""
+def current_model_hash():
+    """Return the hash of the dynamic model the shipped static models were built from."""
+    from neck_muscle_allocator.static_model import StaticModel
+    return StaticModel.load().model_hash
+
+
+def read_done(path, columns, retry_failed=False, model_hash=None):
+    """
+    Return the variant ids already in the results file `path` (checked against columns).
+
+    With `model_hash`, a file whose rows were computed with another dynamic model (or that
+    records none) is stale: it is renamed to <name>.stale-<its hash>.csv, with a message on
+    stdout, and nothing counts as done.
+    """
     path = pathlib.Path(path)
     if not path.is_file() or path.stat().st_size == 0:
         return set()
     with open(path, newline='') as handle:
         reader = csv.DictReader(handle)
-        if reader.fieldnames != columns:
-            raise SweepRunError(f'{path} holds the results of another sweep description '
-                                '(other columns); use another --out or remove it')
-        return {row['variant_id'] for row in reader
-                if row['status'] == 'ok' or (row['status'] == 'failed' and not retry_failed)}
+        fields = reader.fieldnames or []
+        rows = list(reader)
+    hashes = {row.get('model_hash') or 'none' for row in rows} if 'model_hash' in fields else {
+        'none'}
+    if model_hash is not None and (hashes - {model_hash}):
+        old = sorted(hashes - {model_hash})[0][:12]
+        stale = path.with_name(f'{path.stem}.stale-{old}{path.suffix}')
+        path.rename(stale)
+        print(f'{path}: computed with model {old}, not the current {model_hash[:12]}; moved to '
+              f'{stale}, every variant runs again', flush=True)
+        return set()
+    if fields != columns:
+        raise SweepRunError(f'{path} holds the results of another sweep description '
+                            '(other columns); use another --out or remove it')
+    return {row['variant_id'] for row in rows
+            if row['status'] == 'ok' or (row['status'] == 'failed' and not retry_failed)}
 
 
 def run_one(parameters, outputs, dynamic):
@@ -175,7 +201,8 @@ def run(sweep, out, num_cpus=None, address=None, retry_failed=False, progress_st
     """
     columns = result_columns(sweep)
     out = pathlib.Path(out)
-    done = read_done(out, columns, retry_failed)
+    model_hash = current_model_hash()
+    done = read_done(out, columns, retry_failed, model_hash)
     every = sweep_spec.variants(sweep)
     todo = [v for v in every if sweep_spec.variant_id(v) not in done]
     skipped = len(every) - len(todo)
@@ -207,7 +234,7 @@ def run(sweep, out, num_cpus=None, address=None, retry_failed=False, progress_st
                 except Exception as failure:  # the worker itself died
                     status, error, figures = 'failed', f'task lost: {failure}'[:ERROR_LIMIT], {}
                 row = {'variant_id': sweep_spec.variant_id(parameters), 'status': status,
-                       'error': error.replace('\n', ' ')}
+                       'error': error.replace('\n', ' '), 'model_hash': model_hash}
                 row.update({k: _format(v) for k, v in parameters.items()})
                 row.update({k: _format(v) for k, v in figures.items() if k in columns})
                 writer.writerow(row)
@@ -240,7 +267,7 @@ def main(argv=None):
         groups = set(StaticModel.load().muscle_groups)
         sweep = sweep_spec.load_sweep(args.sweep, muscle_groups=groups)
         out = pathlib.Path(args.out or pathlib.Path('reports', 'sweeps', f'{sweep.name}.csv'))
-        read_done(out, result_columns(sweep))
+        read_done(out, result_columns(sweep), model_hash=current_model_hash())
     except (sweep_spec.SweepError, SweepRunError) as error:
         print(f'sweep: {error}', file=sys.stderr)
         return 2

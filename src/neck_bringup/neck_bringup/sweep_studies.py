@@ -45,12 +45,13 @@ def read_results(path):
 
 def parameter_columns(path):
     """Return the parameter columns of a results file (neither bookkeeping nor outputs)."""
+    from neck_bringup.sweep import BASE_COLUMNS
     from neck_bringup.sweep_spec import OUTPUTS
     from neck_bringup.sweep_variant import output_columns
-    outputs = set(output_columns(OUTPUTS))
+    skip = set(output_columns(OUTPUTS)) | set(BASE_COLUMNS)
     with open(path, newline='') as handle:
         header = next(csv.reader(handle))
-    return [c for c in header[3:] if c not in outputs]
+    return [c for c in header if c not in skip]
 
 
 def one_at_a_time(rows, parameters):

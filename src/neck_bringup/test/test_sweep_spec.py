@@ -176,6 +176,30 @@ def test_results_file_of_another_sweep_is_refused(tmp_path):
     assert empty == set()
 
 
+def test_results_of_another_model_are_moved_aside(tmp_path):
+    """A results file computed with another model is renamed and nothing counts as done."""
+    oat = sweep_spec.load_sweep(write(tmp_path, BASE + '  sigma_max: {low: 6.0e+5, '
+                                                       'high: 8.0e+5}\n'), GROUPS)
+    columns = sweep.result_columns(oat)
+    current = sweep.current_model_hash()
+    path = tmp_path / 'r.csv'
+
+    def results(model):
+        values = {'variant_id': 'v1', 'status': 'ok', 'error': '', 'model_hash': model}
+        row = ','.join(values.get(c, '1') for c in columns)
+        path.write_text(','.join(columns) + '\n' + row + '\n')
+
+    results(current)
+    assert sweep.read_done(path, columns, model_hash=current) == {'v1'}
+    results('0123456789abcdef')
+    assert sweep.read_done(path, columns, model_hash=current) == set()
+    assert not path.exists() and (tmp_path / 'r.stale-0123456789ab.csv').is_file()
+    # An older file without the column (no model recorded) is stale too.
+    path.write_text('variant_id,status,error,sigma_max\nv1,ok,,1\n')
+    assert sweep.read_done(path, columns, model_hash=current) == set()
+    assert (tmp_path / 'r.stale-none.csv').is_file()
+
+
 def test_dataclass_copy_keeps_cache_clean():
     """static_model_variant never writes into the cached shipped model."""
     cached = sweep_variant._shipped_static_model('paper')
