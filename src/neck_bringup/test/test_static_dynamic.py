@@ -69,8 +69,8 @@ def test_design_tradeoff_row_and_table(tmp_path):
                         [Step('extension_50', 1.0, direction='extension', fraction=0.5)])
     static_models = {'paper': StaticModel.load(STATIC_MODEL_FILES['paper'])}
     models = {'vertical_free': NeckModel(ModelOptions(fixture='vertical_free'))}
-    row = design_tradeoff.evaluate(('paper', 'vertical_free', 0.01), protocol, static_models,
-                                   models, progress=None)
+    row = design_tradeoff.evaluate(('paper', 'vertical_free', 0.01, 1.0), protocol,
+                                   static_models, models, progress=None)
     results, _ = static_dynamic.run_protocol(protocol, static_models['paper'],
                                              fixture='vertical_free',
                                              neck_model=models['vertical_free'], progress=None)
@@ -86,7 +86,7 @@ def test_design_tradeoff_row_and_table(tmp_path):
     path = design_tradeoff.write([row, dict(row, band_percent=0.1, mvc_in_range=False)],
                                  tmp_path)
     text = path.read_text()
-    assert '| paper | vertical_free | 1 % |' in text
-    assert '| paper | vertical_free | 0.1 % |' in text
+    assert '| paper | vertical_free | 1 % | Table 1 |' in text
+    assert '| paper | vertical_free | 0.1 % | Table 1 |' in text
     assert text.count('| yes |') == int(row['mvc_in_range'])
     assert (tmp_path / 'tradeoff.csv').is_file()

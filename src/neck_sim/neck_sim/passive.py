@@ -165,8 +165,16 @@ def one_sided_rotations(panjabi):
 class IntervertebralLaws:
     """The 8 joints' 6-DOF laws; `generalized_force(q)` gives the 48 joint forces."""
 
-    def __init__(self, panjabi=None):
-        """Build the rotation laws from Panjabi 2001 (the shipped table by default)."""
+    def __init__(self, panjabi=None, shear_scale=1.0):
+        """
+        Build the rotation laws from Panjabi 2001 (the shipped table by default).
+
+        shear_scale multiplies Table 1's shear stiffnesses (1: the model; other values only
+        for sensitivity studies such as neck_bringup.design_tradeoff).
+        """
+        if not (np.isfinite(shear_scale) and shear_scale > 0):
+            raise ValueError(f'shear_scale must be positive, got {shear_scale}')
+        self.shear_scale = float(shear_scale)
         rotations = one_sided_rotations(panjabi or read_panjabi())
         theta1 = np.zeros((len(JOINTS), 3, 2))
         slope = np.zeros((len(JOINTS), 3, 2))
@@ -193,8 +201,8 @@ class IntervertebralLaws:
         q = qpos.reshape(len(JOINTS), 6)
         tx, tz = q[:, 0], q[:, 2]
         stiffness = np.empty_like(q)
-        stiffness[:, 0] = np.where(tx > 0, SHEAR_ANTERIOR, SHEAR_POSTERIOR)
-        stiffness[:, 1] = SHEAR_LATERAL
+        stiffness[:, 0] = self.shear_scale * np.where(tx > 0, SHEAR_ANTERIOR, SHEAR_POSTERIOR)
+        stiffness[:, 1] = self.shear_scale * SHEAR_LATERAL
         compression = np.where(self.bears_compression, compression_stiffness(-tz), 0.0)
         stiffness[:, 2] = np.where(tz > 0, TENSION, compression)
         stiffness[:, 3:] = self.rotation.stiffness(q[:, 3:].reshape(-1)).reshape(-1, 3)
@@ -205,8 +213,8 @@ class IntervertebralLaws:
         q = qpos.reshape(len(JOINTS), 6)
         tx, ty, tz = q[:, 0], q[:, 1], q[:, 2]
         force = np.empty_like(q)
-        force[:, 0] = -np.where(tx > 0, SHEAR_ANTERIOR, SHEAR_POSTERIOR) * tx
-        force[:, 1] = -SHEAR_LATERAL * ty
+        force[:, 0] = -self.shear_scale * np.where(tx > 0, SHEAR_ANTERIOR, SHEAR_POSTERIOR) * tx
+        force[:, 1] = -self.shear_scale * SHEAR_LATERAL * ty
         compression = np.where(self.bears_compression, compression_force(-tz), 0.0)
         force[:, 2] = np.where(tz > 0, -TENSION * tz, compression)
         force[:, 3:] = self.rotation.moment(q[:, 3:].reshape(-1)).reshape(-1, 3)

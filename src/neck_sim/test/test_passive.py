@@ -170,3 +170,20 @@ def test_icrs_within_3_mm_supero_inferior_of_anderst(model_icrs):
     for joint, level in icr.ANDERST_JOINTS.items():
         superior = result[joint]['icr_anatomical'][2] * 1e3
         assert abs(superior - anderst[level][0]) < 3.0, (joint, superior)
+
+
+def test_shear_scale_multiplies_the_shear_laws_only():
+    """shear_scale (sensitivity studies) scales tx/ty force and stiffness, nothing else."""
+    q = np.zeros(48)
+    q[0::6], q[1::6], q[2::6], q[4::6] = 1e-3, -1e-3, -2e-4, 0.02
+    table1 = passive.IntervertebralLaws()
+    stiffer = passive.IntervertebralLaws(shear_scale=10.0)
+    shear = np.zeros(48, dtype=bool)
+    shear[0::6] = shear[1::6] = True
+    force, reference = stiffer.generalized_force(q), table1.generalized_force(q)
+    assert np.allclose(force[shear], 10 * reference[shear])
+    assert np.allclose(stiffer.stiffness(q)[shear], 10 * table1.stiffness(q)[shear])
+    assert np.array_equal(force[~shear], reference[~shear])
+    for bad in (0.0, -1.0, float('nan'), float('inf')):
+        with pytest.raises(ValueError, match='shear_scale'):
+            passive.IntervertebralLaws(shear_scale=bad)
