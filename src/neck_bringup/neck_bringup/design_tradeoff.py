@@ -4,10 +4,12 @@ Agreement against strength: one row per design of the static-vs-dynamic verifica
 A design is a static model (the paper's 21 DOF or the 24-DOF atlas model), a head fixture of
 the dynamic model ('rigid', the paper's weld, or 'vertical_free', free in vertical
 translation as a subject's head is), the allocator's band (each equilibrium row within
-a fraction of |M_des|: the paper's 1 %, or tighter) and, as a diagnostic only, a factor on
-the discs' shear stiffness (1: de Bruijn 2016 Table 1; the static model assumes rigid
-translations, so the factor measures how much of the deviation the joints' shear
-compliance causes; with a factor the static model is rebuilt from that dynamic model).
+a fraction of |M_des|: the paper's 1 %, or tighter) and the disc laws: de Bruijn 2016
+Table 1 (the model), or, as sensitivity studies, Table 1's shear stiffness times 3 or 10
+(the static model assumes rigid translations, so this measures how much of the deviation
+the joints' shear compliance causes) or stiffened with the disc's own compressive force as
+Gardner-Morse and Stokes 2003 measured (shear only, or shear and rotations; neck_sim.passive
+PRELOAD_FACTORS). With other disc laws the static model is rebuilt from that dynamic model.
 For each design the paper's protocol is played in one process
 (neck_bringup.static_dynamic.run_protocol, the validator's own steady-state and deviation
 code) and the exact MVC of the same static model and band is
@@ -29,19 +31,27 @@ from neck_bringup.experiment import load_protocol
 from neck_bringup.static_dynamic import REPO, run_protocol
 import numpy as np
 
-# (static model, fixture, band, disc shear factor): the paper's reproduction first, then the
-# alternatives, then the shear diagnostics (not the model: Table 1 fixes the shear).
+# Disc laws: name -> IntervertebralLaws arguments ('Table 1' is the model).
+DISC_LAWS = {'Table 1': {}, 'shear x3': {'shear_scale': 3.0},
+             'shear x10': {'shear_scale': 10.0},
+             'preload-stiffened shear': {'preload': 'shear'},
+             'preload-stiffened shear and rotation': {'preload': 'all'}}
+# (static model, fixture, band, disc laws): the paper's reproduction first, then the
+# alternatives, then the disc-law studies (not the model: Table 1 fixes the disc laws).
 DESIGNS = (
-    ('paper', 'rigid', 0.01, 1.0),
-    ('paper', 'vertical_free', 0.01, 1.0),
-    ('atlas', 'rigid', 0.01, 1.0),
-    ('atlas', 'vertical_free', 0.01, 1.0),
-    ('atlas', 'vertical_free', 0.005, 1.0),
-    ('atlas', 'vertical_free', 0.001, 1.0),
-    ('paper', 'vertical_free', 0.001, 1.0),
-    ('atlas', 'vertical_free', 0.01, 3.0),
-    ('atlas', 'vertical_free', 0.01, 10.0),
-    ('paper', 'vertical_free', 0.01, 10.0),
+    ('paper', 'rigid', 0.01, 'Table 1'),
+    ('paper', 'vertical_free', 0.01, 'Table 1'),
+    ('atlas', 'rigid', 0.01, 'Table 1'),
+    ('atlas', 'vertical_free', 0.01, 'Table 1'),
+    ('atlas', 'vertical_free', 0.005, 'Table 1'),
+    ('atlas', 'vertical_free', 0.001, 'Table 1'),
+    ('paper', 'vertical_free', 0.001, 'Table 1'),
+    ('atlas', 'vertical_free', 0.01, 'shear x3'),
+    ('atlas', 'vertical_free', 0.01, 'shear x10'),
+    ('paper', 'vertical_free', 0.01, 'shear x10'),
+    ('atlas', 'vertical_free', 0.01, 'preload-stiffened shear'),
+    ('paper', 'vertical_free', 0.01, 'preload-stiffened shear'),
+    ('atlas', 'vertical_free', 0.01, 'preload-stiffened shear and rotation'),
 )
 MVC_DIRECTIONS = ('flexion', 'extension', 'lateral_left', 'axial_rotation_left')
 # Ranges of the experimental study means (validation/mvc_head_force.csv, mvc_moment_t1c7.csv
@@ -59,30 +69,30 @@ def strength(static_model, tolerance):
             for d in MVC_DIRECTIONS}
 
 
-def shear_variant(name, fixture, shear):
-    """Return (dynamic model, static model) with the discs' shear stiffness x `shear`."""
+def disc_variant(name, fixture, laws):
+    """Return (dynamic model, static model `name`) with the disc laws DISC_LAWS[laws]."""
     from neck_muscle_allocator.static_model import build_static_model
     from neck_sim.passive import IntervertebralLaws
     from neck_sim.simulation import ModelOptions, NeckModel
     neck = NeckModel(ModelOptions(fixture=fixture))
-    neck.intervertebral = IntervertebralLaws(shear_scale=shear)
+    neck.intervertebral = IntervertebralLaws(**DISC_LAWS[laws])
     return neck, build_static_model(neck, joint_set=name)
 
 
 def evaluate(design, protocol, static_models, models, progress=print):
     """Return the figures of one design (dict) from its protocol run and its MVC."""
-    name, fixture, tolerance, shear = design
+    name, fixture, tolerance, laws = design
     started = time.monotonic()
-    if shear == 1.0:
+    if laws == 'Table 1':
         neck, static = models[fixture], static_models[name]
     else:
-        neck, static = shear_variant(name, fixture, shear)
+        neck, static = disc_variant(name, fixture, laws)
     results, _ = run_protocol(protocol, static, fixture=fixture, neck_model=neck,
                               tolerance=tolerance, progress=None)
     deviation = np.array([r['figures']['relative_deviation'] for r in results])
     mvc = strength(static, tolerance)
     row = {'static_model': name, 'fixture': fixture, 'band_percent': 100 * tolerance,
-           'disc_shear_factor': shear,
+           'disc_laws': laws,
            'max_deviation_percent': 100 * float(deviation.max()),
            'mean_deviation_percent': 100 * float(deviation.mean()),
            'max_skull_mm': max(r['skull_mm'] for r in results),
@@ -93,7 +103,7 @@ def evaluate(design, protocol, static_models, models, progress=print):
     row['mvc_in_range'] = all(EXPERIMENTS[d][0] <= mvc[d][0] <= EXPERIMENTS[d][1]
                               for d in MVC_DIRECTIONS)
     if progress:
-        progress(f'{name}, {fixture}, band {100 * tolerance:g} %, shear x{shear:g}: deviation '
+        progress(f'{name}, {fixture}, band {100 * tolerance:g} %, {laws}: deviation '
                  f'{row["max_deviation_percent"]:.1f} % max, {row["mean_deviation_percent"]:.1f}'
                  f' % mean; flexion MVC {mvc["flexion"][0]:.0f} N '
                  f'({time.monotonic() - started:.0f} s)')
@@ -118,15 +128,14 @@ def write(rows, out):
              'from T1-C7-only to full equilibrium (the paper: flexion 46 %, axial rotation '
              f'81 %, extension 3 %). Experiments (range of study means): {ranges} '
              '(flexion, extension, lateral bending in N; axial rotation in N m).', '',
-             '| static model | fixture | band | disc shear | deviation max / mean | '
+             '| static model | fixture | band | disc laws | deviation max / mean | '
              'skull motion max | steps with buckling modes | MVC flexion | extension | lateral '
              '| axial rotation | MVC in the experimental ranges |',
              '|---|---|---|---|---|---|---|---|---|---|---|---|']
     for r in rows:
         cells = [f'{r[f"mvc_{d}"]:.{1 if d.startswith("axial") else 0}f} '
                  f'({r[f"reduction_{d}_percent"]:.0f} %)' for d in MVC_DIRECTIONS]
-        shear = ('Table 1' if r['disc_shear_factor'] == 1.0
-                 else f'x{r["disc_shear_factor"]:g} (diagnostic)')
+        shear = r['disc_laws'] + ('' if r['disc_laws'] == 'Table 1' else ' (study)')
         lines.append(f'| {r["static_model"]} | {r["fixture"]} | {r["band_percent"]:g} % | '
                      f'{shear} | {r["max_deviation_percent"]:.1f} / '
                      f'{r["mean_deviation_percent"]:.1f} % | '
@@ -137,12 +146,16 @@ def write(rows, out):
               'allows (about 1 N m per row at MVC) rotates the soft upper joints (C1-C0 flexes '
               '13.7 deg at 1 N m, Panjabi 2001) several degrees in the dynamic model; a '
               'tighter band removes most of that deviation but also the strength the band '
-              'lends, so MVC leaves the experimental ranges. Disc shear (diagnostic rows, '
-              "not the model): the static model treats the joints' translations as rigid "
-              "(de Bruijn 2016 section 5); the dynamic model's discs follow Table 1 (62, 50, "
-              "73 N/mm), so the muscles' shear translates the vertebrae and the held neck "
-              'buckles in shear. Stiffer shear shows how much of the deviation that causes; '
-              'the factor is not a measured property.', '']
+              'lends, so MVC leaves the experimental ranges. Disc laws (study rows, not the '
+              "model): the static model treats the joints' translations as rigid (de Bruijn "
+              "2016 section 5); the dynamic model's discs follow Table 1 (62, 50, 73 N/mm, "
+              'Moroney et al. 1988, tested with at most 73.6 N of compression), so the '
+              "muscles' shear translates the vertebrae and the held neck buckles in shear. "
+              'Shear x3 and x10 show how much of the deviation that causes (the factors are '
+              'not measured); the preload-stiffened rows multiply the disc laws by the '
+              'stiffening that Gardner-Morse and Stokes 2003 (J Orthop Res 21:547) measured '
+              'under 200 and 400 N of compression (2.2 and 2.9 times; porcine lumbar '
+              "segments), at each disc's own compressive force.", '']
     (out / 'tradeoff.md').write_text('\n'.join(lines))
     return out / 'tradeoff.md'
 

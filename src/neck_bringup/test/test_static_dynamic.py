@@ -69,7 +69,7 @@ def test_design_tradeoff_row_and_table(tmp_path):
                         [Step('extension_50', 1.0, direction='extension', fraction=0.5)])
     static_models = {'paper': StaticModel.load(STATIC_MODEL_FILES['paper'])}
     models = {'vertical_free': NeckModel(ModelOptions(fixture='vertical_free'))}
-    row = design_tradeoff.evaluate(('paper', 'vertical_free', 0.01, 1.0), protocol,
+    row = design_tradeoff.evaluate(('paper', 'vertical_free', 0.01, 'Table 1'), protocol,
                                    static_models, models, progress=None)
     results, _ = static_dynamic.run_protocol(protocol, static_models['paper'],
                                              fixture='vertical_free',

@@ -66,6 +66,15 @@ UPPER_SLOPE_RATIO = 2.0  # K th1 / M1 for the lumped C2-C1 and C1-C0 laws (proje
 MIN_SLOPE_RATIO = 1.05
 REFERENCE_MOMENT = 1.0  # [N m]
 FACET_FACTOR = 2.0  # facet stiffness / disc compression stiffness (de Bruijn 2016)
+# Stiffening of motion segments under axial compressive preload: the diagonal stiffness terms
+# of intact motion segments rose on average 2.2 and 2.9 times with 200 and 400 N (Gardner-Morse
+# and Stokes 2003, J Orthop Res 21:547; porcine lumbar segments, small displacements). Used
+# only in sensitivity studies (IntervertebralLaws preload=...), held at 2.9 beyond 400 N. Table
+# 1's shear stiffnesses come from Moroney et al. 1988 (J Biomech 21:769), tested with at most
+# 73.6 N of compression.
+PRELOAD_FORCES = (0.0, 200.0, 400.0)  # [N]
+PRELOAD_FACTORS = (1.0, 2.2, 2.9)
+PRELOAD_MODES = (None, 'shear', 'all')
 
 
 def compression_stiffness(depth):
@@ -165,16 +174,21 @@ def one_sided_rotations(panjabi):
 class IntervertebralLaws:
     """The 8 joints' 6-DOF laws; `generalized_force(q)` gives the 48 joint forces."""
 
-    def __init__(self, panjabi=None, shear_scale=1.0):
+    def __init__(self, panjabi=None, shear_scale=1.0, preload=None):
         """
         Build the rotation laws from Panjabi 2001 (the shipped table by default).
 
-        shear_scale multiplies Table 1's shear stiffnesses (1: the model; other values only
-        for sensitivity studies such as neck_bringup.design_tradeoff).
+        For sensitivity studies only (neck_bringup.design_tradeoff; the model uses the
+        defaults): shear_scale multiplies Table 1's shear stiffnesses; preload 'shear' or
+        'all' multiplies the disc joints' shear (or shear and rotation) laws by the preload
+        factor of their own compressive force (PRELOAD_FORCES, PRELOAD_FACTORS).
         """
         if not (np.isfinite(shear_scale) and shear_scale > 0):
             raise ValueError(f'shear_scale must be positive, got {shear_scale}')
+        if preload not in PRELOAD_MODES:
+            raise ValueError(f'preload must be one of {PRELOAD_MODES}, got {preload!r}')
         self.shear_scale = float(shear_scale)
+        self.preload = preload
         rotations = one_sided_rotations(panjabi or read_panjabi())
         theta1 = np.zeros((len(JOINTS), 3, 2))
         slope = np.zeros((len(JOINTS), 3, 2))
@@ -206,7 +220,7 @@ class IntervertebralLaws:
         compression = np.where(self.bears_compression, compression_stiffness(-tz), 0.0)
         stiffness[:, 2] = np.where(tz > 0, TENSION, compression)
         stiffness[:, 3:] = self.rotation.stiffness(q[:, 3:].reshape(-1)).reshape(-1, 3)
-        return stiffness.reshape(-1)
+        return (stiffness * self._preload_factor(tz)).reshape(-1)
 
     def generalized_force(self, qpos):
         """Return the 48 generalized passive forces [N, N m] at joint coordinates `qpos`."""
@@ -218,7 +232,17 @@ class IntervertebralLaws:
         compression = np.where(self.bears_compression, compression_force(-tz), 0.0)
         force[:, 2] = np.where(tz > 0, -TENSION * tz, compression)
         force[:, 3:] = self.rotation.moment(q[:, 3:].reshape(-1)).reshape(-1, 3)
-        return force.reshape(-1)
+        return (force * self._preload_factor(tz)).reshape(-1)
+
+    def _preload_factor(self, tz):
+        """Return the (8, 6) factors of the preload mode at axial coordinates `tz` [m], or 1."""
+        if self.preload is None:
+            return 1.0
+        factor = np.ones((len(JOINTS), 6))
+        preload = np.interp(compression_force(-tz), PRELOAD_FORCES, PRELOAD_FACTORS)
+        columns = [0, 1] if self.preload == 'shear' else [0, 1, 3, 4, 5]
+        factor[:, columns] = np.where(self.has_disc, preload, 1.0)[:, None]
+        return factor
 
 
 def ligament_stiffness(length, neutral_length, toe_rigidity, rigidity, transition_strain,

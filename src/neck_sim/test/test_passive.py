@@ -187,3 +187,27 @@ def test_shear_scale_multiplies_the_shear_laws_only():
     for bad in (0.0, -1.0, float('nan'), float('inf')):
         with pytest.raises(ValueError, match='shear_scale'):
             passive.IntervertebralLaws(shear_scale=bad)
+    with pytest.raises(ValueError, match='preload'):
+        passive.IntervertebralLaws(preload='axial')
+
+
+def test_preload_stiffening_follows_the_disc_compression():
+    """preload='shear': disc shear x 1 unloaded, x 2.2 at 200 N, x 2.9 beyond 400 N."""
+    laws = passive.IntervertebralLaws(preload='shear')
+    table1 = passive.IntervertebralLaws()
+    for force, expected in ((0.0, 1.0), (200.0, 2.2), (400.0, 2.9), (1500.0, 2.9)):
+        depth = 0.0
+        if force:  # invert the compression law by bisection
+            low, high = 0.0, 0.01
+            for _ in range(80):
+                depth = 0.5 * (low + high)
+                low, high = (depth, high) if passive.compression_force(depth) < force else (
+                    low, depth)
+        q = np.zeros(48)
+        q[0::6], q[2::6], q[4::6] = 1e-3, -depth, 0.01
+        stiffened, reference = laws.generalized_force(q), table1.generalized_force(q)
+        disc_tx = np.arange(6) * 6  # tx of the six disc joints
+        assert np.allclose(stiffened[disc_tx], expected * reference[disc_tx], rtol=1e-6), force
+        # Rotations unchanged in 'shear' mode; C2-C1 and C1-C0 (no disc) not stiffened.
+        assert np.allclose(stiffened[disc_tx + 4], reference[disc_tx + 4])
+        assert np.allclose(stiffened[[36, 42]], reference[[36, 42]])
