@@ -78,7 +78,8 @@ def ackland_comparison(validation_dir, segment_index, pcsa, arm):
     the segments Ackland lumps; arm(indices, joint, axis): the model's moment arms [m] of
     those segments about Ackland's joint ('C4-C3', ...) and axis ('rx' lateral bending, 'ry'
     flexion-extension), or None where the model has no such joint. Rows of segments the
-    model lacks, or without an SD, are left out.
+    model lacks, without an SD, or at a joint none of the model's segments for the row spans
+    (zero moment arm by construction), are left out.
     """
     rows = []
     with open(validation_dir / 'moment_arms_ackland2011.csv', newline='') as handle:
@@ -93,6 +94,10 @@ def ackland_comparison(validation_dir, segment_index, pcsa, arm):
             arms = arm(indices, row['joint'], axis)
             if arms is None:
                 continue  # a joint this model lacks
+            if not np.any(np.asarray(arms)):
+                # None of the model's segments for this row spans the joint (trapezius
+                # middle at C5-C4, inferior at C7-C6): not comparable, rather than a miss.
+                continue
             model_mm = 1e3 * np.asarray(arms) @ pcsa[indices] / pcsa[indices].sum()
             mean, sd = float(row['mean_mm']), float(row['sd_mm'])
             rows.append({'muscle': row['muscle'], 'segment': row['segment'],
@@ -194,7 +199,9 @@ def main(argv=None):
     lines += ['', '## Moment arms against Ackland et al. 2011 (Table 5 of de Bruijn 2016)', '',
               f"{len(arms)} values compared (left-side segments, about the dynamic model's "
               f'joint axes in neutral): {one} ({one / len(arms):.0%}) within one SD, {two} '
-              f'({two / len(arms):.0%}) within two SD. Per value: moment_arms.csv.']
+              f'({two / len(arms):.0%}) within two SD. Rows at a joint that none of the '
+              "row's model segments spans (trapezius middle at C5-C4, inferior at C7-C6) are "
+              'not compared. Per value: moment_arms.csv.']
     _plots(out, angles, envelope, data, patterns, model)
     lines += ['', '## Plots', '', '![strength envelope](strength_polar.png)', '',
               '![activation patterns](activation_patterns.png)', '']
