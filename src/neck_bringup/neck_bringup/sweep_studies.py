@@ -71,9 +71,12 @@ def one_at_a_time(rows, parameters):
     base = next(r for r in rows if is_nominal(r))
     changes = []
     for parameter in parameters:
-        for row in rows:
-            if row is not base and is_nominal(row, skip=parameter):
-                changes.append((parameter, row[parameter], row))
+        varied = [row for row in rows if row is not base and is_nominal(row, skip=parameter)]
+        # In the order of the value (the file's order is the order the tasks finished in).
+        varied.sort(key=lambda row: (not isinstance(row[parameter], float), row[parameter]
+                                     if isinstance(row[parameter], float)
+                                     else str(row[parameter])))
+        changes += [(parameter, row[parameter], row) for row in varied]
     return base, changes
 
 
