@@ -161,8 +161,8 @@ def test_icrs_within_2_mm_antero_posterior_of_anderst(model_icrs):
         assert abs(anterior - anderst[level][3]) < 2.0, (joint, anterior)
 
 
-@pytest.mark.xfail(strict=True, reason='one offset for all levels: C7-C6 sits 3.4 mm below '
-                   "and C3-C2 3.8 mm above Anderst's mean (the model has no level trend)")
+@pytest.mark.xfail(strict=True, reason='one offset for all levels: C7-C6 sits 3.3 mm below '
+                   "and C3-C2 3.6 mm above Anderst's mean (the model has no level trend)")
 def test_icrs_within_3_mm_supero_inferior_of_anderst(model_icrs):
     """Issue goal: every lower joint's ICR within 3 mm of Anderst 2013's mean, SI."""
     from neck_sim import icr
