@@ -108,6 +108,33 @@ def ackland_comparison(validation_dir, segment_index, pcsa, arm):
     return rows
 
 
+def moment_arm_summary(rows):
+    """
+    Return per-muscle statistics of Ackland comparison rows (as ackland_comparison gives).
+
+    A list of dicts, in the order muscles first appear: muscle, values, within_1sd,
+    within_2sd, median_abs_error_mm (|model - Ackland|), and fe_residual_mm, the median
+    signed Ackland - model of the muscle's flexion-extension rows (None without any). A
+    path error is one muscle's own; the same residual in muscles in front of the joint axes
+    and behind them points at the axes' antero-posterior position relative to the muscles.
+    """
+    groups = {}
+    for row in rows:
+        groups.setdefault(row['muscle'], []).append(row)
+    summary = []
+    for muscle, members in groups.items():
+        errors = [row['model_mm'] - row['ackland_mm'] for row in members]
+        sagittal = [row['ackland_mm'] - row['model_mm'] for row in members
+                    if row['plane'] == 'flexion_extension']
+        summary.append({
+            'muscle': muscle, 'values': len(members),
+            'within_1sd': sum(bool(row['within_1sd']) for row in members),
+            'within_2sd': sum(bool(row['within_2sd']) for row in members),
+            'median_abs_error_mm': float(np.median(np.abs(errors))),
+            'fe_residual_mm': float(np.median(sagittal)) if sagittal else None})
+    return summary
+
+
 def moment_arm_rows(validation_dir):
     """Return Ackland 2011 rows with the dynamic model's moment arm (hinge, neutral) [mm]."""
     import mujoco
@@ -201,7 +228,29 @@ def main(argv=None):
               f'joint axes in neutral): {one} ({one / len(arms):.0%}) within one SD, {two} '
               f'({two / len(arms):.0%}) within two SD. Rows at a joint that none of the '
               "row's model segments spans (trapezius middle at C5-C4, inferior at C7-C6) are "
-              'not compared. Per value: moment_arms.csv.']
+              'not compared. Per value: moment_arms.csv.', '',
+              '| muscle | values | within 1 SD | within 2 SD | median abs error (mm) | '
+              'flexion-extension residual, Ackland - model (mm) |', '|---|---|---|---|---|---|']
+    for group in moment_arm_summary(arms):
+        residual = group['fe_residual_mm']
+        lines.append(f"| {group['muscle']} | {group['values']} | {group['within_1sd']} | "
+                     f"{group['within_2sd']} | {group['median_abs_error_mm']:.1f} | "
+                     + ('' if residual is None else f'{residual:+.1f}') + ' |')
+    sagittal = [r['ackland_mm'] - r['model_mm'] for r in arms
+                if r['plane'] == 'flexion_extension']
+    flexors = [r['ackland_mm'] - r['model_mm'] for r in arms
+               if r['plane'] == 'flexion_extension' and r['ackland_mm'] > 0]
+    extensors = [r['ackland_mm'] - r['model_mm'] for r in arms
+                 if r['plane'] == 'flexion_extension' and r['ackland_mm'] < 0]
+    lines += ['', f'Flexion-extension residual (Ackland - model), median: '
+              f'{np.median(sagittal):+.1f} mm over {len(sagittal)} values; '
+              f'{np.median(flexors):+.1f} mm where Ackland has a flexor arm '
+              f'({len(flexors)}), {np.median(extensors):+.1f} mm where an extensor arm '
+              f"({len(extensors)}). A path error is one muscle's own; about the same offset "
+              'in front of the axes and behind them, in muscles whose paths were placed '
+              'independently, is what one antero-posterior shift between the joint axes and '
+              "the muscles gives (axes that far posterior of the model's, or the muscles "
+              'that far anterior).']
     _plots(out, angles, envelope, data, patterns, model)
     lines += ['', '## Plots', '', '![strength envelope](strength_polar.png)', '',
               '![activation patterns](activation_patterns.png)', '']

@@ -94,11 +94,19 @@ TUBERCLE_OFFSET = 0.004  # [m] anterior/posterior tubercle from the transverse p
 # runs along (levator scapulae, splenius cervicis): bellies about 1 cm thick lying against
 # the posterior tubercles (estimate from the layer order of anatomy texts).
 TUBERCLE_BELLY = (0.005, 0.005)
-VIA_POINT_NOTES = {
+PATH_NOTES = {
     muscle: 'via points 5 mm posterior and lateral of the posterior tubercles of the vertebrae '
             f'it passes (down to {lowest}), fixed to them: belly along the tubercles (anatomy '
             'texts; placement estimated)'
     for muscle, lowest in (('levator_scapulae', 'C5'), ('splenius_cervicis', 'C6'))}
+PATH_NOTES['semispinalis_cervicis'] = (
+    'via points in the vertebral groove (midway between articular pillar and lamina) of the '
+    'vertebrae it passes, down to C7, fixed to them: the muscle lies on multifidus in that '
+    "groove (Standring, Gray's Anatomy, 41st ed.; placement estimated)")
+PATH_NOTES['splenius_capitis'] = (
+    "insertion halfway between HYOID's superior-nuchal-line point and the mastoid (HYOID "
+    "sternocleidomastoid insertion): the muscle inserts on both (Standring, Gray's Anatomy, "
+    '41st ed.)')
 FOLLOWER_NOTE = ('curved path: via points where the neutral line crosses the mid-height of '
                  'the vertebrae it spans, fixed to them (de Bruijn 2016 section 3; Suderman and '
                  'Vasavada 2012, J Biomech 45:400)')
@@ -140,6 +148,7 @@ def mesh_landmarks(vertices):
     marks['tp_ant'] = marks['tp'] + [TUBERCLE_OFFSET, 0, 0]
     marks['tp_post'] = marks['tp'] - [TUBERCLE_OFFSET, 0, 0]
     marks['sp_r'] = marks['sp'] - [0, SIDE_OFFSET, 0]
+    marks['groove'] = 0.5 * (marks['ap'] + marks['lam'])
     return marks
 
 
@@ -271,7 +280,12 @@ def _segments(anatomy):
                [mk('T1', 'rib_posterior'), mk(level, 'sp_r')],
                ('vivaplus', 'serratus posterior superior', labels, 1, ''))
     # splenius capitis: nuchal-ligament origins C4-C6 to HYOID's upper insertion, C7-T2 to
-    # its lower one.
+    # its lower one. The muscle inserts on the mastoid process and on the occipital bone
+    # below the lateral third of the superior nuchal line (Standring, Gray's Anatomy, 41st
+    # ed., ch. 43); HYOID's insertions lie on the nuchal line only, 35-57 mm behind the
+    # mastoid. One line of action per segment takes the middle of that footprint: halfway
+    # between HYOID's point and the mastoid (HYOID's sternocleidomastoid insertion).
+    mastoid = hy('stern_mast', 1)[1]
     for level in ('C4', 'C5', 'C6', 'C7', 'T1', 'T2'):
         if level == 'C6':
             origin = hy('splen_cap_sklc6', 0)
@@ -279,8 +293,9 @@ def _segments(anatomy):
             origin = hy('splen_cap_sklthx', 0)
         else:
             origin = mk(level, 'sp_r')
-        insertion = hy('splen_cap_sklc6' if level in ('C4', 'C5', 'C6')
-                       else 'splen_cap_sklthx', 1)
+        nuchal_line = hy('splen_cap_sklc6' if level in ('C4', 'C5', 'C6')
+                         else 'splen_cap_sklthx', 1)
+        insertion = ('skull', 0.5 * (nuchal_line[1] + mastoid))
         yield ('splenius_capitis', level.lower(), [origin, insertion],
                ('hyoid_pair', ('splen_cap_sklc6', 'splen_cap_sklthx'), 6))
     # splenius cervicis: from the upper thoracic spinous processes up the posterior tubercles
@@ -307,10 +322,16 @@ def _segments(anatomy):
         insertion = hy('semi_cap_sklc5' if level in ('C4', 'C5', 'C6') else 'semi_cap_sklthx', 1)
         yield ('semispinalis_capitis', level.lower(), [origin, insertion],
                ('hyoid_pair', ('semi_cap_sklc5', 'semi_cap_sklthx'), 6))
+    # semispinalis cervicis: from the upper thoracic transverse processes to the spinous
+    # processes of C2-C6, lying on multifidus in the vertebral groove between the spinous and
+    # articular processes of the vertebrae it passes (via points there, fixed to them); a
+    # straight line from T1 to the spinous tip passed behind the groove, over the tips.
     thorax = hy('semi_cerv_c3thx', 0)
     for level in ('C2', 'C3', 'C4', 'C5', 'C6'):
         top = hy('semi_cerv_c3thx', 1) if level == 'C3' else mk(level, 'sp_r')
-        yield ('semispinalis_cervicis', level.lower(), [thorax, top],
+        vias = [mk(via, 'groove')
+                for via in reversed(LEVEL_BODIES[LEVEL_BODIES.index(level) + 1:7])]
+        yield ('semispinalis_cervicis', level.lower(), [thorax, *vias, top],
                ('hyoid', 'semi_cerv_c3thx', 5))
     # multifidus cervicis: articular process of the lower vertebra to the spinous process
     # 2 and 3 levels up (one 4-level fascicle T1-C4). PCSA: VIVA+'s multifidus area at each
@@ -499,8 +520,8 @@ def segment_pcsa(anatomy, strength_rule=DEFAULT_STRENGTH_RULE):
                         and (name, label) not in VIVAPLUS_NOT_CERVICAL)
             pcsa = total / counts[muscle]
             source = f'{VIVAPLUS_SOURCE} {" + ".join(names)}: total shared by {counts[muscle]}'
-        if muscle in VIA_POINT_NOTES:
-            source += f'; {VIA_POINT_NOTES[muscle]}'
+        if muscle in PATH_NOTES:
+            source += f'; {PATH_NOTES[muscle]}'
         result.append((muscle, segment, points, pcsa, source))
     return result
 
