@@ -30,7 +30,14 @@ axial rotation [rad]):
     to the spine): with the nearly horizontal facet struts alone, 100 N on the skull
     shortened C2-C1 by 12.8 mm and 300 N by 23 mm, against 0.2 mm per disc below. Their
     compression stiffness is not measured; the disc law is an estimate of the right order
-    (articular cartilage joints of about the disc's area);
+    (articular cartilage joints of about the disc's area). Their shear is not a disc's
+    either: the occipital condyles sit in the concave superior facets of the atlas, and the
+    dens is held against the atlas's anterior arch by the transverse ligament and lies
+    between its lateral masses, so these joints translate only by compressing cartilage or
+    stretching that ligament. They take the project's cartilage-contact stiffness, that of
+    the facets (FACET_FACTOR x Table 1's initial compression stiffness, 1644 N/mm), in both
+    shear directions (UPPER_SHEAR). With Table 1's disc shear (50-73 N/mm), C1-C0 slid
+    3.6 mm forward under the extension MVC, carrying 223 N;
   * T1-C7 (not tested by Panjabi) takes the C6-C7 values.
 
 Ligaments (tension-only, bilinear elastic as in the cervical FE literature): strain
@@ -66,6 +73,8 @@ UPPER_SLOPE_RATIO = 2.0  # K th1 / M1 for the lumped C2-C1 and C1-C0 laws (proje
 MIN_SLOPE_RATIO = 1.05
 REFERENCE_MOMENT = 1.0  # [N m]
 FACET_FACTOR = 2.0  # facet stiffness / disc compression stiffness (de Bruijn 2016)
+# [N/m] shear of the synovial C2-C1 and C1-C0 joints: cartilage contact, as the facets
+UPPER_SHEAR = FACET_FACTOR * COMPRESSION_INITIAL
 # Stiffening of motion segments under axial compressive preload: the diagonal stiffness terms
 # of intact motion segments rose on average 2.2 and 2.9 times with 200 and 400 N (Gardner-Morse
 # and Stokes 2003, J Orthop Res 21:547; porcine lumbar segments, small displacements). Used
@@ -179,9 +188,9 @@ class IntervertebralLaws:
         Build the rotation laws from Panjabi 2001 (the shipped table by default).
 
         For sensitivity studies only (neck_bringup.design_tradeoff; the model uses the
-        defaults): shear_scale multiplies Table 1's shear stiffnesses; preload 'shear' or
-        'all' multiplies the disc joints' shear (or shear and rotation) laws by the preload
-        factor of their own compressive force (PRELOAD_FORCES, PRELOAD_FACTORS).
+        defaults): shear_scale multiplies the discs' Table 1 shear stiffnesses; preload
+        'shear' or 'all' multiplies the disc joints' shear (or shear and rotation) laws by
+        the preload factor of their own compressive force (PRELOAD_FORCES, PRELOAD_FACTORS).
         """
         if not (np.isfinite(shear_scale) and shear_scale > 0):
             raise ValueError(f'shear_scale must be positive, got {shear_scale}')
@@ -207,6 +216,12 @@ class IntervertebralLaws:
                         slope[j, a, s] = FLEXION_SLOPE_RATIO * REFERENCE_MOMENT / th1
         self.rotation = RotationLaw(theta1.reshape(-1, 2), slope.reshape(-1, 2))
         self.has_disc = np.array([joint in DISC_JOINTS for joint in JOINTS])
+        # Shear stiffness [N/m] per joint: Table 1's disc values (times shear_scale), or
+        # UPPER_SHEAR for the synovial upper joints.
+        disc = self.has_disc
+        self.shear_anterior = np.where(disc, shear_scale * SHEAR_ANTERIOR, UPPER_SHEAR)
+        self.shear_posterior = np.where(disc, shear_scale * SHEAR_POSTERIOR, UPPER_SHEAR)
+        self.shear_lateral = np.where(disc, shear_scale * SHEAR_LATERAL, UPPER_SHEAR)
         # Every joint bears compression (the upper ones through their lumped law: see above).
         self.bears_compression = np.ones(len(JOINTS), dtype=bool)
 
@@ -215,8 +230,8 @@ class IntervertebralLaws:
         q = qpos.reshape(len(JOINTS), 6)
         tx, tz = q[:, 0], q[:, 2]
         stiffness = np.empty_like(q)
-        stiffness[:, 0] = self.shear_scale * np.where(tx > 0, SHEAR_ANTERIOR, SHEAR_POSTERIOR)
-        stiffness[:, 1] = self.shear_scale * SHEAR_LATERAL
+        stiffness[:, 0] = np.where(tx > 0, self.shear_anterior, self.shear_posterior)
+        stiffness[:, 1] = self.shear_lateral
         compression = np.where(self.bears_compression, compression_stiffness(-tz), 0.0)
         stiffness[:, 2] = np.where(tz > 0, TENSION, compression)
         stiffness[:, 3:] = self.rotation.stiffness(q[:, 3:].reshape(-1)).reshape(-1, 3)
@@ -227,8 +242,8 @@ class IntervertebralLaws:
         q = qpos.reshape(len(JOINTS), 6)
         tx, ty, tz = q[:, 0], q[:, 1], q[:, 2]
         force = np.empty_like(q)
-        force[:, 0] = -self.shear_scale * np.where(tx > 0, SHEAR_ANTERIOR, SHEAR_POSTERIOR) * tx
-        force[:, 1] = -self.shear_scale * SHEAR_LATERAL * ty
+        force[:, 0] = -np.where(tx > 0, self.shear_anterior, self.shear_posterior) * tx
+        force[:, 1] = -self.shear_lateral * ty
         compression = np.where(self.bears_compression, compression_force(-tz), 0.0)
         force[:, 2] = np.where(tz > 0, -TENSION * tz, compression)
         force[:, 3:] = self.rotation.moment(q[:, 3:].reshape(-1)).reshape(-1, 3)

@@ -172,18 +172,19 @@ def test_icrs_within_3_mm_supero_inferior_of_anderst(model_icrs):
         assert abs(superior - anderst[level][0]) < 3.0, (joint, superior)
 
 
-def test_shear_scale_multiplies_the_shear_laws_only():
-    """shear_scale (sensitivity studies) scales tx/ty force and stiffness, nothing else."""
+def test_shear_scale_multiplies_the_disc_shear_laws_only():
+    """shear_scale (sensitivity studies) scales the discs' tx/ty laws, nothing else."""
     q = np.zeros(48)
     q[0::6], q[1::6], q[2::6], q[4::6] = 1e-3, -1e-3, -2e-4, 0.02
     table1 = passive.IntervertebralLaws()
     stiffer = passive.IntervertebralLaws(shear_scale=10.0)
     shear = np.zeros(48, dtype=bool)
     shear[0::6] = shear[1::6] = True
+    disc_shear = shear & np.repeat(table1.has_disc, 6)
     force, reference = stiffer.generalized_force(q), table1.generalized_force(q)
-    assert np.allclose(force[shear], 10 * reference[shear])
-    assert np.allclose(stiffer.stiffness(q)[shear], 10 * table1.stiffness(q)[shear])
-    assert np.array_equal(force[~shear], reference[~shear])
+    assert np.allclose(force[disc_shear], 10 * reference[disc_shear])
+    assert np.allclose(stiffer.stiffness(q)[disc_shear], 10 * table1.stiffness(q)[disc_shear])
+    assert np.array_equal(force[~disc_shear], reference[~disc_shear])
     for bad in (0.0, -1.0, float('nan'), float('inf')):
         with pytest.raises(ValueError, match='shear_scale'):
             passive.IntervertebralLaws(shear_scale=bad)
@@ -211,3 +212,23 @@ def test_preload_stiffening_follows_the_disc_compression():
         # Rotations unchanged in 'shear' mode; C2-C1 and C1-C0 (no disc) not stiffened.
         assert np.allclose(stiffened[disc_tx + 4], reference[disc_tx + 4])
         assert np.allclose(stiffened[[36, 42]], reference[[36, 42]])
+
+
+def test_upper_joints_shear_as_cartilage_contact():
+    """C2-C1 and C1-C0 (no disc) resist shear as the facets do; the discs keep Table 1."""
+    laws = passive.IntervertebralLaws()
+    q = np.zeros(48)
+    q[0::6], q[1::6] = 1e-4, -1e-4  # 0.1 mm forward, 0.1 mm right at every joint
+    force = laws.generalized_force(q).reshape(8, 6)
+    expected = passive.FACET_FACTOR * passive.COMPRESSION_INITIAL
+    assert passive.UPPER_SHEAR == pytest.approx(expected)
+    for j, joint in enumerate(passive.JOINTS):
+        if joint in passive.DISC_JOINTS:
+            assert force[j, 0] == pytest.approx(-passive.SHEAR_ANTERIOR * 1e-4)
+            assert force[j, 1] == pytest.approx(passive.SHEAR_LATERAL * 1e-4)
+        else:
+            assert force[j, 0] == pytest.approx(-expected * 1e-4)
+            assert force[j, 1] == pytest.approx(expected * 1e-4)
+    stiffness = laws.stiffness(-q).reshape(8, 6)  # backward: the posterior value for discs
+    assert np.allclose(stiffness[6:, :2], expected)
+    assert np.allclose(stiffness[:6, 0], passive.SHEAR_POSTERIOR)
