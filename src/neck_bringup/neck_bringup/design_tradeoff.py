@@ -35,7 +35,10 @@ import numpy as np
 DISC_LAWS = {'Table 1': {}, 'shear x3': {'shear_scale': 3.0},
              'shear x10': {'shear_scale': 10.0},
              'preload-stiffened shear': {'preload': 'shear'},
-             'preload-stiffened shear and rotation': {'preload': 'all'}}
+             'preload-stiffened shear and rotation': {'preload': 'all'},
+             'upper joints in contact shear': {'upper_shear': 'contact'},
+             'shear x10, upper joints in contact shear': {'shear_scale': 10.0,
+                                                          'upper_shear': 'contact'}}
 # (static model, fixture, band, disc laws): the paper's reproduction first, then the
 # alternatives, then the disc-law studies (not the model: Table 1 fixes the disc laws).
 DESIGNS = (
@@ -52,6 +55,9 @@ DESIGNS = (
     ('atlas', 'vertical_free', 0.01, 'preload-stiffened shear'),
     ('paper', 'vertical_free', 0.01, 'preload-stiffened shear'),
     ('atlas', 'vertical_free', 0.01, 'preload-stiffened shear and rotation'),
+    ('atlas', 'vertical_free', 0.01, 'upper joints in contact shear'),
+    ('paper', 'vertical_free', 0.01, 'upper joints in contact shear'),
+    ('atlas', 'vertical_free', 0.01, 'shear x10, upper joints in contact shear'),
 )
 MVC_DIRECTIONS = ('flexion', 'extension', 'lateral_left', 'axial_rotation_left')
 # Ranges of the experimental study means (validation/mvc_head_force.csv, mvc_moment_t1c7.csv
@@ -96,7 +102,8 @@ def evaluate(design, protocol, static_models, models, progress=print):
            'max_deviation_percent': 100 * float(deviation.max()),
            'mean_deviation_percent': 100 * float(deviation.mean()),
            'max_skull_mm': max(r['skull_mm'] for r in results),
-           'steps_unstable': sum(r['unstable_modes'] > 0 for r in results)}
+           'steps_unstable': sum(r['unstable_modes'] > 0 for r in results),
+           'steps_unsettled': sum(not r['settled'] for r in results)}
     for direction, (full, t1c7) in mvc.items():
         row[f'mvc_{direction}'] = full
         row[f'reduction_{direction}_percent'] = 100 * (1 - full / t1c7)
@@ -129,9 +136,10 @@ def write(rows, out):
              f'81 %, extension 3 %). Experiments (range of study means): {ranges} '
              '(flexion, extension, lateral bending in N; axial rotation in N m).', '',
              '| static model | fixture | band | disc laws | deviation max / mean | '
-             'skull motion max | steps with buckling modes | MVC flexion | extension | lateral '
-             '| axial rotation | MVC in the experimental ranges |',
-             '|---|---|---|---|---|---|---|---|---|---|---|---|']
+             'skull motion max | steps with buckling modes | steps not settled in 1 s | '
+             'MVC flexion | extension | lateral | axial rotation | MVC in the experimental '
+             'ranges |',
+             '|---|---|---|---|---|---|---|---|---|---|---|---|---|']
     for r in rows:
         cells = [f'{r[f"mvc_{d}"]:.{1 if d.startswith("axial") else 0}f} '
                  f'({r[f"reduction_{d}_percent"]:.0f} %)' for d in MVC_DIRECTIONS]
@@ -140,6 +148,7 @@ def write(rows, out):
                      f'{shear} | {r["max_deviation_percent"]:.1f} / '
                      f'{r["mean_deviation_percent"]:.1f} % | '
                      f'{r["max_skull_mm"]:.1f} mm | {r["steps_unstable"]} of 20 | '
+                     f'{r["steps_unsettled"]} | '
                      + ' | '.join(cells) + f' | {"yes" if r["mvc_in_range"] else "no"} |')
     lines += ['', 'Band: each equilibrium row of the static model within that fraction of '
               '|M_des| (the paper: 1 %, "insensitive between 0.5 and 2 %"). The residual it '
@@ -151,11 +160,14 @@ def write(rows, out):
               "2016 section 5); the dynamic model's discs follow Table 1 (62, 50, 73 N/mm, "
               'Moroney et al. 1988, tested with at most 73.6 N of compression), so the '
               "muscles' shear translates the vertebrae and the held neck buckles in shear. "
-              'Shear x3 and x10 show how much of the deviation that causes (the factors are '
+              "Shear x3 and x10 (the discs' shear) show how much of the deviation that causes "
+              '(the factors are '
               'not measured); the preload-stiffened rows multiply the disc laws by the '
               'stiffening that Gardner-Morse and Stokes 2003 (J Orthop Res 21:547) measured '
               'under 200 and 400 N of compression (2.2 and 2.9 times; porcine lumbar '
-              "segments), at each disc's own compressive force.", '']
+              "segments), at each disc's own compressive force. Upper joints in contact "
+              "shear: C2-C1 and C1-C0, which have no disc, resist shear with the facets' "
+              "contact stiffness (1644 N/mm) instead of Table 1's.", '']
     (out / 'tradeoff.md').write_text('\n'.join(lines))
     return out / 'tradeoff.md'
 

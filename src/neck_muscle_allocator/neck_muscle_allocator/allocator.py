@@ -35,6 +35,7 @@ import numpy as np
 import proxsuite
 import qpsolvers
 from scipy import sparse
+from scipy.linalg import cho_factor, cho_solve
 from scipy.optimize import linprog
 
 from neck_muscle_allocator.static_model import SCAPULAR_GROUPS  # noqa: I100
@@ -58,7 +59,11 @@ SOLVERS = ('dual_newton', 'proxqp')
 # Time limits [s] of the generic solvers: an answer (or a reported failure) always comes.
 INTERIOR_POINT_TIME_LIMIT = 1.0
 LP_TIME_LIMIT = 1.0
-REGULARIZATION = (1e-9, 1e-3)  # tried in turn by BandedSeparableQP (see solve)
+# Shares of the unconstrained metric tried in turn by BandedSeparableQP when a Newton step's
+# line search stalls (see solve); 0.1 lets it leave points where no muscle is free.
+REGULARIZATION = (1e-9, 1e-3, 0.1)
+# Load fractions of the fast path's last attempt, from zero multipliers (see _solve_fast).
+CONTINUATION = (0.5, 1.0)
 PROXQP_GUESS = proxsuite.proxqp.InitialGuess.COLD_START_WITH_PREVIOUS_RESULT
 MVC_DIRECTIONS = {
     # name: unit head load [F (N); M (N m)] the head applies to the environment, T1 frame.
@@ -176,9 +181,28 @@ class BandedSeparableQP:
         self.lam = np.zeros(matrix.shape[0])
         self.iterations = 0
         self.full_metric = (matrix / hessian_diagonal) @ matrix.T
+        self._full_factor = cho_factor(self.full_metric)
+        self._free_target = matrix @ (linear / hessian_diagonal)
         self.inverse_h = 1.0 / hessian_diagonal
         self._diagonal = np.diag_indices(matrix.shape[0])
         self.a_transpose = np.ascontiguousarray(matrix.T)
+
+    def unbounded_multipliers(self, lower, upper):
+        """
+        Return the multipliers that put A x at the band's middle if no muscle met a bound.
+
+        x = (A^T lam - g) / h unclipped, so A x = mid gives (A H^-1 A^T) lam = mid + A H^-1 g:
+        a start that depends on the load only, not on the previous one.
+        """
+        return cho_solve(self._full_factor, 0.5 * (lower + upper) + self._free_target)
+
+    def start_from_better(self, lower, upper):
+        """Start the next solve from the last or the unbounded multipliers, the closer."""
+        unbounded = self.unbounded_multipliers(lower, upper)
+        last = self.residual(self.lam, lower, upper)[0]
+        fresh = self.residual(unbounded, lower, upper)[0]
+        if fresh @ fresh < last @ last:
+            self.lam = unbounded
 
     def primal(self, lam):
         """Return x(lam) and the mask of variables strictly inside their bounds."""
@@ -289,6 +313,10 @@ class MuscleAllocator:
         self.qp.settings.initial_guess = PROXQP_GUESS
         self.fast = BandedSeparableQP(2.0 * self.cost_quadratic * self._scale,
                                       self.cost_linear * self._scale, self.matrix, self.upper)
+        # The reach of each row with 0 <= x <= caps: a band outside it cannot be met by any
+        # activation (a quick proof of infeasibility for loads far beyond the strength).
+        self.row_reach = (np.minimum(self.matrix, 0.0) @ self.upper,
+                          np.maximum(self.matrix, 0.0) @ self.upper)
         self.last_solver = None
 
     def _caps(self, caps):
@@ -341,18 +369,33 @@ class MuscleAllocator:
         """Try the structured fast path only; return (activation, solved?)."""
         lower, upper = self._band(load)
         width = self.band_width(load) + 10 * SOLVER_TOLERANCE
-        # Warm-started from the last multipliers, then (a warm start from a load at the
-        # strength limit is a poor one for the next load) once more from zero.
-        for attempt in range(2):
-            if attempt:
-                self.fast.lam[:] = 0.0
+        if np.any(lower > self.row_reach[1]) or np.any(upper < self.row_reach[0]):
+            return np.zeros(len(self.upper)), False  # beyond the reach of some row
+        # First from the last multipliers or, for a load unlike the last one, from those that
+        # would balance it with no muscle on a bound, whichever is closer; then (a warm start
+        # from a load at the strength limit is a poor one for the next load) from zero; then
+        # by continuation from zero through half the load. From zero the Newton iteration can
+        # stall where the multipliers put every muscle on a bound (loads that need many
+        # muscles at their cap); the half load's multipliers start it inside. On the
+        # benchmark's random loads that settled every case the proxsuite fallback had taken.
+        attempts = [None, None, CONTINUATION]
+        activation = None
+        for number, stages in enumerate(attempts):
             with np.errstate(over='ignore', invalid='ignore'):  # absurd loads: overflow = fail
-                activation = self.fast.solve(lower, upper)
+                if number:
+                    self.fast.lam[:] = 0.0
+                else:
+                    self.fast.start_from_better(lower, upper)
+                if stages is None:
+                    activation = self.fast.solve(lower, upper)
+                else:
+                    for fraction in stages:
+                        activation = self.fast.solve(*self._band(fraction * load))
+                        if activation is None:
+                            break
             if activation is not None and self.residual(activation, load) <= width:
                 self.last_solver = 'dual_newton'
                 return activation, True
-            if not self.fast.lam.any():
-                break  # it was a cold start already
         self.fast.lam[:] = 0.0  # a failed solve leaves a poor warm start
         return activation, False
 

@@ -81,6 +81,34 @@ def test_fast_path_equals_proxsuite(model):
         assert np.abs(a.activation - b.activation).max() < 1e-3
 
 
+@pytest.mark.parametrize('name', ['paper', 'atlas'])
+def test_fast_path_settles_random_loads_unaided(name):
+    """
+    Loads unlike the last one, within strength, are settled by the fast path itself.
+
+    The benchmark's random loads (benchmarks/allocator_speed.py) had sent 6-8 % of them to
+    proxsuite (35-60 ms each): cold starts that stalled with every muscle on a bound. The
+    answer equals proxsuite's, and each is a KKT point of the QP.
+    """
+    from neck_muscle_allocator.static_model import STATIC_MODEL_FILES
+    static = StaticModel.load(STATIC_MODEL_FILES[name])
+    fast = MuscleAllocator(static, 'full')
+    reference = MuscleAllocator(static, 'full', solver='proxqp')
+    rng = np.random.default_rng(7)
+    solved = 0
+    while solved < 60:
+        load = rng.uniform(-1, 1, 6) * np.array([150, 150, 0, 4, 4, 6])
+        if not fast.feasible(load):
+            continue
+        answer = fast.allocate(load[:3], load[3:])
+        assert answer.status == allocator.STATUS_OK
+        assert fast.last_solver == 'dual_newton', load
+        assert kkt_violation(fast, answer.activation, load) < 1e-4
+        assert answer.cost == pytest.approx(reference.allocate(load[:3], load[3:]).cost,
+                                            rel=1e-5)
+        solved += 1
+
+
 def test_homogeneous_problem_scales_exactly(model):
     """
     Without gravity and the linear cost term, x(s w) = s x(w): the same pattern family.

@@ -30,14 +30,15 @@ axial rotation [rad]):
     to the spine): with the nearly horizontal facet struts alone, 100 N on the skull
     shortened C2-C1 by 12.8 mm and 300 N by 23 mm, against 0.2 mm per disc below. Their
     compression stiffness is not measured; the disc law is an estimate of the right order
-    (articular cartilage joints of about the disc's area). Their shear is not a disc's
-    either: the occipital condyles sit in the concave superior facets of the atlas, and the
-    dens is held against the atlas's anterior arch by the transverse ligament and lies
-    between its lateral masses, so these joints translate only by compressing cartilage or
-    stretching that ligament. They take the project's cartilage-contact stiffness, that of
-    the facets (FACET_FACTOR x Table 1's initial compression stiffness, 1644 N/mm), in both
-    shear directions (UPPER_SHEAR). With Table 1's disc shear (50-73 N/mm), C1-C0 slid
-    3.6 mm forward under the extension MVC, carrying 223 N;
+    (articular cartilage joints of about the disc's area). Their shear is Table 1's too,
+    although it is not a disc's: the occipital condyles sit in the concave superior facets
+    of the atlas, and the dens is held against the atlas's anterior arch by the transverse
+    ligament and lies between its lateral masses. With Table 1's shear (50-73 N/mm) C1-C0
+    slides 3.6 mm forward under the extension MVC, carrying 223 N. The study option
+    upper_shear='contact' gives them the project's cartilage-contact stiffness instead, that
+    of the facets (FACET_FACTOR x Table 1's initial compression stiffness, 1644 N/mm,
+    UPPER_SHEAR), in both shear directions: see the model README for what it changes and
+    why it is not the default;
   * T1-C7 (not tested by Panjabi) takes the C6-C7 values.
 
 Ligaments (tension-only, bilinear elastic as in the cervical FE literature): strain
@@ -73,8 +74,10 @@ UPPER_SLOPE_RATIO = 2.0  # K th1 / M1 for the lumped C2-C1 and C1-C0 laws (proje
 MIN_SLOPE_RATIO = 1.05
 REFERENCE_MOMENT = 1.0  # [N m]
 FACET_FACTOR = 2.0  # facet stiffness / disc compression stiffness (de Bruijn 2016)
-# [N/m] shear of the synovial C2-C1 and C1-C0 joints: cartilage contact, as the facets
+# [N/m] shear of the synovial C2-C1 and C1-C0 joints as cartilage contact, as the facets
+# (study option upper_shear='contact')
 UPPER_SHEAR = FACET_FACTOR * COMPRESSION_INITIAL
+UPPER_SHEAR_MODES = ('disc', 'contact')
 # Stiffening of motion segments under axial compressive preload: the diagonal stiffness terms
 # of intact motion segments rose on average 2.2 and 2.9 times with 200 and 400 N (Gardner-Morse
 # and Stokes 2003, J Orthop Res 21:547; porcine lumbar segments, small displacements). Used
@@ -183,19 +186,24 @@ def one_sided_rotations(panjabi):
 class IntervertebralLaws:
     """The 8 joints' 6-DOF laws; `generalized_force(q)` gives the 48 joint forces."""
 
-    def __init__(self, panjabi=None, shear_scale=1.0, preload=None):
+    def __init__(self, panjabi=None, shear_scale=1.0, preload=None, upper_shear='disc'):
         """
         Build the rotation laws from Panjabi 2001 (the shipped table by default).
 
         For sensitivity studies only (neck_bringup.design_tradeoff; the model uses the
         defaults): shear_scale multiplies the discs' Table 1 shear stiffnesses; preload
         'shear' or 'all' multiplies the disc joints' shear (or shear and rotation) laws by
-        the preload factor of their own compressive force (PRELOAD_FORCES, PRELOAD_FACTORS).
+        the preload factor of their own compressive force (PRELOAD_FORCES, PRELOAD_FACTORS);
+        upper_shear 'contact' gives C2-C1 and C1-C0 the shear stiffness UPPER_SHEAR instead
+        of Table 1's ('disc').
         """
         if not (np.isfinite(shear_scale) and shear_scale > 0):
             raise ValueError(f'shear_scale must be positive, got {shear_scale}')
         if preload not in PRELOAD_MODES:
             raise ValueError(f'preload must be one of {PRELOAD_MODES}, got {preload!r}')
+        if upper_shear not in UPPER_SHEAR_MODES:
+            raise ValueError(f'upper_shear must be one of {UPPER_SHEAR_MODES}, got '
+                             f'{upper_shear!r}')
         self.shear_scale = float(shear_scale)
         self.preload = preload
         rotations = one_sided_rotations(panjabi or read_panjabi())
@@ -216,12 +224,14 @@ class IntervertebralLaws:
                         slope[j, a, s] = FLEXION_SLOPE_RATIO * REFERENCE_MOMENT / th1
         self.rotation = RotationLaw(theta1.reshape(-1, 2), slope.reshape(-1, 2))
         self.has_disc = np.array([joint in DISC_JOINTS for joint in JOINTS])
-        # Shear stiffness [N/m] per joint: Table 1's disc values (times shear_scale), or
-        # UPPER_SHEAR for the synovial upper joints.
+        # Shear stiffness [N/m] per joint: Table 1's (the discs' times shear_scale), or
+        # UPPER_SHEAR for the synovial upper joints with upper_shear='contact'.
+        self.upper_shear = upper_shear
         disc = self.has_disc
-        self.shear_anterior = np.where(disc, shear_scale * SHEAR_ANTERIOR, UPPER_SHEAR)
-        self.shear_posterior = np.where(disc, shear_scale * SHEAR_POSTERIOR, UPPER_SHEAR)
-        self.shear_lateral = np.where(disc, shear_scale * SHEAR_LATERAL, UPPER_SHEAR)
+        table1 = np.array([SHEAR_ANTERIOR, SHEAR_POSTERIOR, SHEAR_LATERAL])
+        upper = np.full(3, UPPER_SHEAR) if upper_shear == 'contact' else table1
+        laws = np.where(disc[:, None], shear_scale * table1, upper)
+        self.shear_anterior, self.shear_posterior, self.shear_lateral = laws.T
         # Every joint bears compression (the upper ones through their lumped law: see above).
         self.bears_compression = np.ones(len(JOINTS), dtype=bool)
 

@@ -215,8 +215,12 @@ def test_preload_stiffening_follows_the_disc_compression():
 
 
 def test_upper_joints_shear_as_cartilage_contact():
-    """C2-C1 and C1-C0 (no disc) resist shear as the facets do; the discs keep Table 1."""
-    laws = passive.IntervertebralLaws()
+    """upper_shear='contact': C2-C1 and C1-C0 shear as the facets; the discs keep Table 1."""
+    assert np.array_equal(passive.IntervertebralLaws().shear_anterior,
+                          np.full(8, passive.SHEAR_ANTERIOR))  # the model: Table 1 at all
+    with pytest.raises(ValueError, match='upper_shear'):
+        passive.IntervertebralLaws(upper_shear='rigid')
+    laws = passive.IntervertebralLaws(upper_shear='contact')
     q = np.zeros(48)
     q[0::6], q[1::6] = 1e-4, -1e-4  # 0.1 mm forward, 0.1 mm right at every joint
     force = laws.generalized_force(q).reshape(8, 6)
