@@ -1,13 +1,21 @@
 """
 Static stability of the neck held in the neutral posture: whether it buckles.
 
-The generalized stiffness K = -dQ/dq (48 x 48) of the passive spine, gravity and the muscle
+The generalized stiffness K = -dQ/dq (48 x 48) of the passive spine, gravity, the muscle
 segments at fixed activation (tension along the current path, so the geometric stiffness of
-the paths is included) is taken by central differences at the neutral posture. The fixture
+the paths is included) and the fixture's reaction (its geometric stiffness: the reaction
+turns with the skull, see held_force) is taken by central differences at the neutral
+posture. The fixture
 removes the skull's motions: all six ('rigid': K restricted to the motions with J dq = 0, J
 the skull's Jacobian at the head COG) or all but the vertical translation ('vertical_free').
 A negative eigenvalue of the restricted stiffness is a buckling mode: the posture is not a
 stable equilibrium and the spine deforms until ligaments or facets stop it.
+
+A stable held neck still creeps towards its equilibrium as slowly as its softest modes
+allow: `held_relaxation` solves K v = lambda C v on the held motions, with C the damping
+at rest (the joints' damping plus J^T B J of the tendons, B the muscles' force-velocity
+slope at the step's activations), at any posture; 1 / lambda are the relaxation times
+[s]. A mode slower than an isometric step's hold does not settle within it.
 
 Translations are measured in units of CHARACTERISTIC_LENGTH so that the eigenvalues of mixed
 modes are comparable (N m per rad^2, a translation of 10 mm counting as 1 rad); the number
@@ -47,18 +55,110 @@ def generalized_force(neck, data, qpos, activation):
     return force - data.qfrc_bias
 
 
-def neutral_stiffness(neck, activation):
-    """Return the symmetric part of K = -dQ/dq [N/m, N, N m/rad] over the 48 neck DOFs."""
+def held_force(neck, data, qpos, activation):
+    """
+    Return generalized_force plus the fixture's reaction [N, N m] at rest at `qpos` (nv,).
+
+    The weld is switched on in `data` and MuJoCo's constraint force computed with the
+    project's forces applied. Along the motions the fixture allows, the reaction does no
+    work to first order, but it turns with the skull: the derivative of this force there
+    holds the reaction's geometric stiffness, which generalized_force alone misses (for the
+    relaxed neck held under gravity it raised the slowest mode's stiffness by 35 %, and the
+    simulated decay follows the stiffness with it).
+    """
+    force = generalized_force(neck, data, qpos, activation)
+    data.qfrc_applied[:] = force + data.qfrc_bias
+    data.eq_active[neck.fixture_id] = 1
+    mujoco.mj_forward(neck.model, data)
+    held = data.qfrc_applied - data.qfrc_bias + data.qfrc_constraint
+    data.qfrc_applied[:] = 0.0
+    return held
+
+
+def neutral_stiffness(neck, activation, qpos=None, held=False):
+    """
+    Return the symmetric part of K = -dQ/dq [N/m, N, N m/rad] over the 48 neck DOFs.
+
+    At the neutral posture, or at `qpos` (nq,) if given; held: with the fixture's reaction
+    (held_force), for use on the motions the fixture allows.
+    """
     data = mujoco.MjData(neck.model)
+    base = neck.model.qpos0 if qpos is None else np.asarray(qpos, dtype=float)
+    force = held_force if held else generalized_force
     neck_dofs = np.arange(neck.model.nv)[neck.neck_dofs]
     stiffness = np.zeros((neck_dofs.size, neck_dofs.size))
     for column, dof in enumerate(neck_dofs):
         step = np.zeros(neck.model.nq)
         step[dof] = STEP
-        plus = generalized_force(neck, data, neck.model.qpos0 + step, activation)
-        minus = generalized_force(neck, data, neck.model.qpos0 - step, activation)
+        plus = force(neck, data, base + step, activation)
+        minus = force(neck, data, base - step, activation)
         stiffness[:, column] = -(plus - minus)[neck_dofs] / (2.0 * STEP)
     return 0.5 * (stiffness + stiffness.T)
+
+
+def damping_at_rest(neck, activation, qpos):
+    """
+    Return the damping C = -dQ/dqdot [N s/m, N m s/rad] over the 48 neck DOFs at rest.
+
+    The joints' damping plus J^T B J, B the tendons' damping: their own, and the muscles'
+    force-velocity slope at zero velocity under `activation` (258,).
+    """
+    data = mujoco.MjData(neck.model)
+    data.qpos[:] = qpos
+    mujoco.mj_forward(neck.model, data)
+    jacobian = neck.tendon_jacobian(data.ten_J)[:, neck.neck_dofs]
+    tendon = neck.base_tendon_damping.copy()
+    muscles = neck.muscle_slice
+    tendon[muscles] += neck.muscles.damping(activation, data.ten_length[muscles],
+                                            np.zeros(neck.n_muscles))
+    joints = np.diag(neck.base_dof_damping[neck.neck_dofs])
+    return joints + jacobian.T @ (tendon[:, None] * jacobian)
+
+
+def _held_motions(neck, qpos, fixture):
+    """Return a basis (48 x k) of the neck motions the fixture allows at `qpos`."""
+    if fixture not in FIXTURE_ROWS:
+        raise ValueError(f'fixture {fixture!r}: expected one of {", ".join(FIXTURE_ROWS)}')
+    data = mujoco.MjData(neck.model)
+    data.qpos[:] = qpos
+    mujoco.mj_forward(neck.model, data)
+    jacp = np.zeros((3, neck.model.nv))
+    jacr = np.zeros((3, neck.model.nv))
+    mujoco.mj_jacSite(neck.model, data, jacp, jacr, neck.head_cog_site)
+    constraint = np.vstack([jacp, jacr])[FIXTURE_ROWS[fixture]][:, neck.neck_dofs]
+    _, singular, vt = np.linalg.svd(constraint)
+    return vt[int((singular > 1e-9 * singular[0]).sum()):].T
+
+
+@dataclasses.dataclass
+class RelaxationResult:
+    """Relaxation of the held neck towards its equilibrium (see held_relaxation)."""
+
+    times: np.ndarray  # [s] 1 / lambda of the stable modes, slowest first
+    unstable_modes: int  # modes with lambda <= 0 (they do not relax: they buckle)
+    slowest_dof: str  # the DOF with the largest share of the slowest stable mode
+
+
+def held_relaxation(neck, activation, qpos, fixture='rigid'):
+    """
+    Return the RelaxationResult of the held neck at posture `qpos` (nq,) under `activation`.
+
+    Solves K v = lambda C v on the motions the fixture allows (K: neutral_stiffness at qpos
+    with the fixture's reaction, C: damping_at_rest); a stable mode's displacement decays as
+    exp(-lambda t).
+    """
+    import scipy.linalg
+    motions = _held_motions(neck, qpos, fixture)
+    stiffness = motions.T @ neutral_stiffness(neck, activation, qpos, held=True) @ motions
+    damping = motions.T @ damping_at_rest(neck, activation, qpos) @ motions
+    rates, vectors = scipy.linalg.eigh(stiffness, damping)
+    stable = rates > 0.0
+    names = neck.dof_names[neck.neck_dofs]
+    if not stable.any():
+        return RelaxationResult(np.zeros(0), int(rates.size), '')
+    slowest = motions @ vectors[:, np.flatnonzero(stable)[0]]
+    return RelaxationResult(1.0 / rates[stable], int((~stable).sum()),
+                            names[int(np.argmax(np.abs(slowest)))])
 
 
 def held_stability(neck, activation, fixture='rigid'):
@@ -81,7 +181,7 @@ def held_stability(neck, activation, fixture='rigid'):
     constraint = np.vstack([jacp, jacr])[FIXTURE_ROWS[fixture]][:, neck.neck_dofs] * scale
     _, singular, vt = np.linalg.svd(constraint)
     motions = vt[int((singular > 1e-9 * singular[0]).sum()):].T  # basis of allowed motions
-    stiffness = neutral_stiffness(neck, activation) * np.outer(scale, scale)
+    stiffness = neutral_stiffness(neck, activation, held=True) * np.outer(scale, scale)
     eigenvalues, vectors = np.linalg.eigh(motions.T @ stiffness @ motions)
     softest = motions @ vectors[:, 0]
     return StabilityResult(int((eigenvalues < 0.0).sum()), eigenvalues,

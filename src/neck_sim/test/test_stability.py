@@ -2,7 +2,7 @@
 
 from neck_sim import segmentation
 from neck_sim.simulation import ModelOptions, NeckModel, NeckSimulation
-from neck_sim.stability import held_stability
+from neck_sim.stability import held_relaxation, held_stability
 import numpy as np
 import pytest
 
@@ -66,3 +66,44 @@ def test_upper_joints_carry_axial_load(vertical_free):
     sim.run(0.5)
     axial = sim.data.qpos[vertical_free.neck_dofs].reshape(8, 6)[:, 2]
     assert np.all(axial > -1e-3), np.round(axial * 1e3, 2)
+
+
+def test_relaxation_time_is_the_simulated_decay():
+    """
+    The slowest relaxation time of the held neck is how slowly the simulation settles.
+
+    Relaxed neck, skull welded, settled under gravity; displaced a little along the slowest
+    mode of K v = lambda C v and released: the displacement decays as exp(-t / tau) with the
+    predicted tau (measured between 0.2 and 1 s, when the faster modes are gone).
+    """
+    import scipy.linalg
+    from neck_sim import stability
+    neck = NeckModel()
+    sim = NeckSimulation(neck)
+    sim.set_fixture(True)
+    rest = np.zeros(neck.n_muscles)
+    sim.set_activation(rest)
+    sim.run(3.0)
+    equilibrium = sim.data.qpos.copy()
+    result = held_relaxation(neck, rest, equilibrium, 'rigid')
+    assert result.unstable_modes == 0 and result.times.size == 42
+    motions = stability._held_motions(neck, equilibrium, 'rigid')
+    stiffness = motions.T @ stability.neutral_stiffness(neck, rest, equilibrium,
+                                                        held=True) @ motions
+    damping = motions.T @ stability.damping_at_rest(neck, rest, equilibrium) @ motions
+    rates, vectors = scipy.linalg.eigh(stiffness, damping)
+    assert 1.0 / rates[0] == pytest.approx(result.times[0])
+    mode = motions @ vectors[:, 0]
+    sim.data.qpos[:48] = equilibrium[:48] + 1e-3 * mode / np.abs(mode).max()
+    sim.data.qvel[:] = 0.0
+    inverse = np.linalg.pinv(motions)
+    times, amplitudes = [], []
+    for _ in range(40):
+        sim.run(0.025)
+        times.append(sim.time)
+        modal = vectors.T @ damping @ (inverse @ (sim.data.qpos[:48] - equilibrium[:48]))
+        amplitudes.append(abs(modal[0]))
+    times = np.array(times) - times[0]
+    late = times > 0.2
+    measured = -1.0 / np.polyfit(times[late], np.log(np.array(amplitudes)[late]), 1)[0]
+    assert measured == pytest.approx(result.times[0], rel=0.05)
