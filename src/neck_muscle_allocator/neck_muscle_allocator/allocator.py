@@ -365,20 +365,28 @@ class MuscleAllocator:
                 and self.residual(activation, load) <= self.band_width(load)
                 + 10 * SOLVER_TOLERANCE)
 
-    def _solve_fast(self, load):
-        """Try the structured fast path only; return (activation, solved?)."""
+    def _solve_fast(self, load, thorough=True):
+        """
+        Try the structured fast path only; return (activation, solved?).
+
+        thorough=False makes only the first attempt (for a load that may be beyond the
+        strength, which the strength LP then decides at once).
+        """
         lower, upper = self._band(load)
         width = self.band_width(load) + 10 * SOLVER_TOLERANCE
         if np.any(lower > self.row_reach[1]) or np.any(upper < self.row_reach[0]):
             return np.zeros(len(self.upper)), False  # beyond the reach of some row
         # First from the last multipliers or, for a load unlike the last one, from those that
-        # would balance it with no muscle on a bound, whichever is closer; then (a warm start
-        # from a load at the strength limit is a poor one for the next load) from zero; then
-        # by continuation from zero through half the load. From zero the Newton iteration can
-        # stall where the multipliers put every muscle on a bound (loads that need many
-        # muscles at their cap); the half load's multipliers start it inside. On the
-        # benchmark's random loads that settled every case the proxsuite fallback had taken.
-        attempts = [None, None, CONTINUATION]
+        # would balance it with no muscle on a bound, whichever is closer; then by
+        # continuation from zero through half the load. The Newton iteration can stall where
+        # the multipliers put every muscle on a bound (loads that need many muscles at their
+        # cap; a plain restart from zero settled none of those on the benchmark's random
+        # loads); the half load's multipliers start it inside, and that settled every case
+        # the proxsuite fallback had taken. A load beyond the strength costs both attempts
+        # before the strength LP answers (9-17 ms at 1.2-10x MVC against 7-10 ms before).
+        # A warm start from a load at the strength limit is a poor one for the next load:
+        # after a failure the multipliers are reset.
+        attempts = [None, CONTINUATION] if thorough else [None]
         activation = None
         for number, stages in enumerate(attempts):
             with np.errstate(over='ignore', invalid='ignore'):  # absurd loads: overflow = fail
@@ -486,8 +494,8 @@ class MuscleAllocator:
         limit = at_limit = None  # the largest feasible scale (and the LP's activations there)
         if self.solver == 'dual_newton':
             # The fast path settles almost every feasible load. When it does not, the strength
-            # LP (about 30 ms whatever the magnitude) decides before any generic QP solver
-            # is tried: those spend seconds (minutes for 1e6 N) proving infeasibility.
+            # LP decides before any generic QP solver is tried: those spend seconds (minutes
+            # for 1e6 N) proving infeasibility.
             activation, solved = self._solve_fast(load)
             if not solved:
                 at_limit = self.limit_solution(load, upper_bound=1.0 + LIMIT_MARGIN)
@@ -527,7 +535,7 @@ class MuscleAllocator:
                 # The vertex itself (feasible, not cost-optimal) is the answer of last resort.
                 fraction = min(scale, 1.0) * MVC_FRACTION
                 if status == STATUS_INFEASIBLE:
-                    activation, solved = self._solve_fast(load * fraction)
+                    activation, solved = self._solve_fast(load * fraction, thorough=False)
                 else:
                     activation, solved = self._solve_near_limit(load * fraction,
                                                                 at_limit[1] * MVC_FRACTION)
