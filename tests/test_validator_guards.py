@@ -32,8 +32,11 @@ def test_forged_head_wrench_is_flagged(domain_id, probe, processes, tmp_path):
     wrenches = node.create_publisher(WrenchStamped, '/neck/head_wrench', LOSSLESS)
     for publisher in (steps, loads, answers, wrenches):
         probe.wait_for_subscribers(publisher)
-    # The validator looks at the wrench's publishers every 0.5 s and says so.
-    validator.wait_for_line(r'head_wrench has publishers other than the simulator')
+    # The validator looks at the wrench's publishers every 0.5 s and says so, again when the
+    # set changes: DDS discovery can name a publisher's node a moment after the publisher
+    # itself (_NODE_NAME_UNKNOWN_ until then), so wait for the line that names it.
+    validator.wait_for_line(r'head_wrench has publishers other than the simulator: .*'
+                            r'test_probe')
     names = StaticModel.load(STATIC_MODEL_FILE).muscle_names
     steps.publish(ExperimentStep(label='forged', index=1, count=1, hold=1.0))
     load = WrenchStamped()
