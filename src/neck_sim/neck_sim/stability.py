@@ -115,8 +115,12 @@ def damping_at_rest(neck, activation, qpos):
     return joints + jacobian.T @ (tendon[:, None] * jacobian)
 
 
-def _held_motions(neck, qpos, fixture):
-    """Return a basis (48 x k) of the neck motions the fixture allows at `qpos`."""
+def _held_motions(neck, qpos, fixture, scale=1.0):
+    """
+    Return a basis (48 x k) of the neck motions the fixture allows at `qpos`.
+
+    In the coordinates q / scale if `scale` (48,) is given.
+    """
     if fixture not in FIXTURE_ROWS:
         raise ValueError(f'fixture {fixture!r}: expected one of {", ".join(FIXTURE_ROWS)}')
     data = mujoco.MjData(neck.model)
@@ -125,7 +129,7 @@ def _held_motions(neck, qpos, fixture):
     jacp = np.zeros((3, neck.model.nv))
     jacr = np.zeros((3, neck.model.nv))
     mujoco.mj_jacSite(neck.model, data, jacp, jacr, neck.head_cog_site)
-    constraint = np.vstack([jacp, jacr])[FIXTURE_ROWS[fixture]][:, neck.neck_dofs]
+    constraint = np.vstack([jacp, jacr])[FIXTURE_ROWS[fixture]][:, neck.neck_dofs] * scale
     _, singular, vt = np.linalg.svd(constraint)
     return vt[int((singular > 1e-9 * singular[0]).sum()):].T
 
@@ -168,19 +172,10 @@ def held_stability(neck, activation, fixture='rigid'):
     fixture: 'rigid' (the skull fixed in all six directions) or 'vertical_free' (free to
     move vertically).
     """
-    if fixture not in FIXTURE_ROWS:
-        raise ValueError(f'fixture {fixture!r}: expected one of {", ".join(FIXTURE_ROWS)}')
-    data = mujoco.MjData(neck.model)
-    mujoco.mj_forward(neck.model, data)
-    jacp = np.zeros((3, neck.model.nv))
-    jacr = np.zeros((3, neck.model.nv))
-    mujoco.mj_jacSite(neck.model, data, jacp, jacr, neck.head_cog_site)
     names = neck.dof_names[neck.neck_dofs]
     scale = np.array([CHARACTERISTIC_LENGTH if name.rsplit('_', 1)[1][0] == 't' else 1.0
                       for name in names])
-    constraint = np.vstack([jacp, jacr])[FIXTURE_ROWS[fixture]][:, neck.neck_dofs] * scale
-    _, singular, vt = np.linalg.svd(constraint)
-    motions = vt[int((singular > 1e-9 * singular[0]).sum()):].T  # basis of allowed motions
+    motions = _held_motions(neck, neck.model.qpos0, fixture, scale)
     stiffness = neutral_stiffness(neck, activation, held=True) * np.outer(scale, scale)
     eigenvalues, vectors = np.linalg.eigh(motions.T @ stiffness @ motions)
     softest = motions @ vectors[:, 0]
