@@ -82,21 +82,34 @@ def main(argv=None):
     return 0
 
 
-def print_step_costs(activation, steps=500):
+def print_step_costs(activation, steps=200, rounds=7):
     """
     Print the cost of one step at the default setting beside MuJoCo's bare step.
 
     bare (as compiled): mj_step of the same compiled model with no project forces and the
-    damping it was compiled with; bare (project damping): mj_step after the project has
-    written its per-step DOF and tendon damping (MuJoCo's implicit damping path); project:
-    NeckSimulation.step (forces, damping, checks). Same process, back to back.
+    damping it was compiled with. project: NeckSimulation.step (forces, the implicit update,
+    checks) with the project's dense implicit solve (ModelOptions.implicit_solve='dense');
+    mujoco solve: the same step with the per-step damping written into the model for
+    MuJoCo's implicitfast (the baseline: the same physics to rounding). The three run
+    interleaved, `rounds` times `steps` steps each, and the medians are printed: the
+    machine's drift hits all three alike.
     """
     import mujoco
-    sim = NeckSimulation(NeckModel(ModelOptions()))
-    sim.set_activation(np.full(258, activation))
-    sim.set_fixture(True)
-    sim.step(200)  # out of the start transient
-    model, data = sim.model, sim.data
+
+    def started(solve):
+        sim = NeckSimulation(NeckModel(ModelOptions(implicit_solve=solve)))
+        sim.set_activation(np.full(258, activation))
+        sim.set_fixture(True)
+        sim.step(200)  # out of the start transient
+        return sim
+
+    project, baseline = started('dense'), started('mujoco')
+    compiled = NeckModel(ModelOptions())
+    bare_data = mujoco.MjData(compiled.model)
+    bare_data.eq_active[compiled.fixture_id] = 1
+
+    def bare():
+        mujoco.mj_step(compiled.model, bare_data)
 
     def timed(function):
         start = time.perf_counter()
@@ -104,16 +117,15 @@ def print_step_costs(activation, steps=500):
             function()
         return (time.perf_counter() - start) / steps
 
-    project = timed(sim.step)
-    with_damping = timed(lambda: mujoco.mj_step(model, data))
-    compiled = NeckModel(ModelOptions())
-    bare_data = mujoco.MjData(compiled.model)
-    bare_data.eq_active[compiled.fixture_id] = 1
-    as_compiled = timed(lambda: mujoco.mj_step(compiled.model, bare_data))
-    print(f'step cost at dt=1e-3 ({steps} steps each): bare as compiled '
-          f'{1e6 * as_compiled:.0f} us, bare with the project damping '
-          f'{1e6 * with_damping:.0f} us, project {1e6 * project:.0f} us; '
-          f'project / bare as compiled = {project / as_compiled:.2f} (target <= 2)')
+    costs = np.array([[timed(bare), timed(project.step), timed(baseline.step)]
+                      for _ in range(rounds)])
+    ratios = np.median(costs[:, 1:] / costs[:, :1], axis=0)
+    as_compiled, dense, mujoco_solve = 1e6 * np.median(costs, axis=0)
+    print(f'step cost at dt=1e-3 (median of {rounds} interleaved rounds of {steps} steps): '
+          f'bare as compiled {as_compiled:.0f} us, project {dense:.0f} us, project with '
+          f"MuJoCo's implicit solve {mujoco_solve:.0f} us")
+    print(f'project / bare as compiled = {ratios[0]:.2f} (target <= 2); with '
+          f"MuJoCo's implicit solve {ratios[1]:.2f}")
 
 
 if __name__ == '__main__':

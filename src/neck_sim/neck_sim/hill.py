@@ -60,6 +60,25 @@ def force_velocity_slope(v_r, params=TABLE2):
     return np.where(v_r < -1.0, 0.0, np.where(v_r <= 0.0, shortening, lengthening))
 
 
+def force_velocity_and_slope(v_r, params=TABLE2):
+    """
+    Return force_velocity(v_r) and force_velocity_slope(v_r) [-] from one evaluation.
+
+    Both branches have the form f = (1 + n v_r) / (1 + c v_r), slope (n - c) / (1 + c v_r)^2:
+    shortening n = 1, c = -1 / CE_sh; lengthening n = CE_ml / CE_shl, c = 1 / CE_shl. Below
+    v_r = -1 the shortening branch is negative, so clipping at 0 gives the law's 0 there.
+    """
+    v_r = np.asarray(v_r, dtype=float)
+    p = params
+    shortening = v_r <= 0.0
+    numerator = np.where(shortening, 1.0, p.ce_ml / p.ce_shl)
+    denominator_slope = np.where(shortening, -1.0 / p.ce_sh, 1.0 / p.ce_shl)
+    denominator = 1.0 + denominator_slope * v_r
+    factor = np.maximum((1.0 + numerator * v_r) / denominator, 0.0)
+    slope = (numerator - denominator_slope) / np.square(denominator) * (v_r >= -1.0)
+    return factor, slope
+
+
 def passive_stress_factor(l_r, params=TABLE2):
     """
     Passive element f_P(l_r) = k * eps / (1 - eps / a) for eps = l_r - 1 > 0, else 0 [Pa].
@@ -67,10 +86,10 @@ def passive_stress_factor(l_r, params=TABLE2):
     The curve has an asymptote at eps = a; strains at or beyond it are clipped just below a,
     which keeps the force finite (and very large) instead of changing sign.
     """
-    eps = np.asarray(l_r, dtype=float) - 1.0
-    eps_safe = np.clip(eps, 0.0, params.passive_a * (1.0 - 1e-6))
-    return np.where(eps > 0.0, params.passive_k * eps_safe / (1.0 - eps_safe / params.passive_a),
-                    0.0)
+    # Strains <= 0 clip to 0, where the curve is 0: no separate branch is needed.
+    eps = np.minimum(np.maximum(np.asarray(l_r, dtype=float) - 1.0, 0.0),
+                     params.passive_a * (1.0 - 1e-6))
+    return params.passive_k * eps / (1.0 - eps / params.passive_a)
 
 
 class MuscleSet:
@@ -106,6 +125,19 @@ class MuscleSet:
                 * force_length(l_r, self.params))
         f_pe = self.pcsa * passive_stress_factor(l_r, self.params)
         return f_ce + f_pe, f_ce, f_pe
+
+    def force_and_damping(self, activation, length, velocity):
+        """
+        Return F_m [N] and dF_CE/d(velocity) [N s/m] from one evaluation (the hot path).
+
+        Each equal to forces(...)[0] and damping(...) to rounding.
+        """
+        l_r = length / self.optimum_length
+        v_r = velocity / self.max_velocity
+        active = activation * self.max_active_force * force_length(l_r, self.params)
+        factor, slope = force_velocity_and_slope(v_r, self.params)
+        force = active * factor + self.pcsa * passive_stress_factor(l_r, self.params)
+        return force, active * slope / self.max_velocity
 
     def damping(self, activation, length, velocity):
         """Return dF_CE/d(velocity) [N s/m] (>= 0) for the current state (implicit damping)."""

@@ -104,6 +104,14 @@ def compression_force(depth):
     return np.where(depth <= d1, inside, beyond)
 
 
+def compression_force_and_stiffness(depth):
+    """Return compression_force(depth) [N] and compression_stiffness(depth) [N/m] at once."""
+    k0, k1, d1 = COMPRESSION_INITIAL, COMPRESSION_FINAL, COMPRESSION_RANGE
+    inside = np.minimum(np.maximum(depth, 0.0), d1)  # the depth within the quadratic range
+    force = inside * (k0 + 0.5 * (k1 - k0) / d1 * inside) + k1 * np.maximum(depth - d1, 0.0)
+    return force, (k0 + (k1 - k0) / d1 * inside) * (depth > 0.0)
+
+
 def _exponent(ratio):
     """Solve u e^u / (e^u - 1) = ratio (> 1) for u > 0 by Newton's method (array)."""
     ratio = np.asarray(ratio, dtype=float)
@@ -231,33 +239,73 @@ class IntervertebralLaws:
         table1 = np.array([SHEAR_ANTERIOR, SHEAR_POSTERIOR, SHEAR_LATERAL])
         upper = np.full(3, UPPER_SHEAR) if upper_shear == 'contact' else table1
         laws = np.where(disc[:, None], shear_scale * table1, upper)
-        self.shear_anterior, self.shear_posterior, self.shear_lateral = laws.T
+        # Every DOF's law as one table (curve parameters, DOF, side), the rotation law's form
+        # for all 48: b [1/rad], scale, theta1 [rad], slope (beyond theta1). Translations are
+        # linear (theta1 = 0): shear with Table 1's anterior/posterior and lateral
+        # stiffnesses, the axial DOF with TENSION when stretched; disc compression is added
+        # to the axial DOF by its own law.
+        curves = np.zeros((4, len(JOINTS), 6, 2))
+        curves[3, :, 0] = laws[:, :2]
+        curves[3, :, 1] = laws[:, [2, 2]]
+        curves[3, :, 2, 0] = TENSION
+        curves[:, :, 3:] = np.stack([self.rotation.b, self.rotation.scale, self.rotation.theta1,
+                                     self.rotation.slope]).reshape(4, len(JOINTS), 3, 2)
+        self._curves = curves.reshape(4, 6 * len(JOINTS), 2)
+        self._dofs = np.arange(6 * len(JOINTS))
+        # A coordinate takes its negative side's curve below this: 0 for rotations, the
+        # smallest positive double for translations (so that exactly 0 counts as negative:
+        # posterior shear, axial compression, as the translational laws are written).
+        split = np.zeros((len(JOINTS), 6))
+        split[:, :3] = np.nextafter(0.0, 1.0)
+        self._negative_below = split.reshape(-1)
         # Every joint bears compression (the upper ones through their lumped law: see above).
         self.bears_compression = np.ones(len(JOINTS), dtype=bool)
 
+    @property
+    def shear_anterior(self):
+        """Shear stiffness [N/m] per joint for anterior translation (a view)."""
+        return self._curves[3, 0::6, 0]
+
+    @property
+    def shear_posterior(self):
+        """Shear stiffness [N/m] per joint for posterior translation (a view)."""
+        return self._curves[3, 0::6, 1]
+
+    @property
+    def shear_lateral(self):
+        """Lateral shear stiffness [N/m] per joint, left side (a view; the right is equal)."""
+        return self._curves[3, 1::6, 0]
+
     def stiffness(self, qpos):
         """Return the 48 local stiffnesses -dQ_i/dq_i [N/m, N m/rad] (>= 0) at `qpos`."""
-        q = qpos.reshape(len(JOINTS), 6)
-        tx, tz = q[:, 0], q[:, 2]
-        stiffness = np.empty_like(q)
-        stiffness[:, 0] = np.where(tx > 0, self.shear_anterior, self.shear_posterior)
-        stiffness[:, 1] = self.shear_lateral
-        compression = np.where(self.bears_compression, compression_stiffness(-tz), 0.0)
-        stiffness[:, 2] = np.where(tz > 0, TENSION, compression)
-        stiffness[:, 3:] = self.rotation.stiffness(q[:, 3:].reshape(-1)).reshape(-1, 3)
-        return (stiffness * self._preload_factor(tz)).reshape(-1)
+        return self.force_and_stiffness(qpos)[1]
 
     def generalized_force(self, qpos):
         """Return the 48 generalized passive forces [N, N m] at joint coordinates `qpos`."""
-        q = qpos.reshape(len(JOINTS), 6)
-        tx, ty, tz = q[:, 0], q[:, 1], q[:, 2]
-        force = np.empty_like(q)
-        force[:, 0] = -np.where(tx > 0, self.shear_anterior, self.shear_posterior) * tx
-        force[:, 1] = -self.shear_lateral * ty
-        compression = np.where(self.bears_compression, compression_force(-tz), 0.0)
-        force[:, 2] = np.where(tz > 0, -TENSION * tz, compression)
-        force[:, 3:] = self.rotation.moment(q[:, 3:].reshape(-1)).reshape(-1, 3)
-        return (force * self._preload_factor(tz)).reshape(-1)
+        return self.force_and_stiffness(qpos)[0]
+
+    def force_and_stiffness(self, qpos):
+        """
+        Return the 48 generalized forces [N, N m] and local stiffnesses [N/m, N m/rad].
+
+        One evaluation of every law at joint coordinates `qpos` (the simulation's hot path).
+        """
+        qpos = np.asarray(qpos, dtype=float)
+        side = (qpos < self._negative_below).view(np.int8)
+        b, scale, theta1, slope = self._curves[:, self._dofs, side]
+        magnitude = np.abs(qpos)
+        growth = np.expm1(b * np.minimum(magnitude, theta1))
+        force = -np.sign(qpos) * (scale * growth + slope * np.maximum(magnitude - theta1, 0.0))
+        stiffness = np.where(magnitude < theta1, scale * b * (growth + 1.0), slope)
+        tz = qpos[2::6]
+        compression, compression_slope = compression_force_and_stiffness(-tz)
+        force[2::6] += compression * self.bears_compression
+        stiffness[2::6] += compression_slope * self.bears_compression
+        if self.preload is not None:
+            factor = self._preload_factor(tz).reshape(-1)
+            force *= factor
+            stiffness *= factor
+        return force, stiffness
 
     def _preload_factor(self, tz):
         """Return the (8, 6) factors of the preload mode at axial coordinates `tz` [m], or 1."""
@@ -298,6 +346,24 @@ def ligament_tension(length, neutral_length, toe_rigidity, rigidity, transition_
     strain = np.maximum(length / (neutral_length * (1.0 + slack_strain)) - 1.0, 0.0)
     toe = toe_rigidity * np.minimum(strain, transition_strain)
     return toe + rigidity * np.maximum(strain - transition_strain, 0.0)
+
+
+def ligament_tension_and_stiffness(length, neutral_length, toe_rigidity, rigidity,
+                                   transition_strain, slack_strain):
+    """Return ligament_tension(...) [N] and ligament_stiffness(...) [N/m] at once."""
+    slack_length = neutral_length * (1.0 + slack_strain)
+    strain = length / slack_length - 1.0
+    taut = np.maximum(strain, 0.0)
+    toe = np.minimum(taut, transition_strain)
+    tension = toe_rigidity * toe + rigidity * (taut - toe)
+    tangent = np.where(strain < transition_strain, toe_rigidity, rigidity)
+    return tension, np.where(strain > 0.0, tangent / slack_length, 0.0)
+
+
+def facet_compression_and_stiffness(length, rest_length, gap):
+    """Return facet_compression(...) [N] and facet_stiffness(...) [N/m] at once."""
+    force, stiffness = compression_force_and_stiffness(rest_length - length - gap)
+    return FACET_FACTOR * force, FACET_FACTOR * stiffness
 
 
 def facet_compression(length, rest_length, gap):

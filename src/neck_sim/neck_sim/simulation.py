@@ -4,8 +4,11 @@ The dynamic neck: MuJoCo skeleton plus Hill muscles, ligaments, facets and discs
 Plain Python (numpy, mujoco), no ROS. Each step: MuJoCo computes positions, velocities and
 the tendon lengths, velocities and Jacobians (mj_step1); the passive spine and the 258
 muscles give tendon tensions T and joint forces Q_iv, all vectorized; the generalized force
--J^T T + Q_iv goes into qfrc_applied; mj_step2 integrates (implicit in the joint damping of
-Table 1). With RK4 (the original's integrator, used as the speed and accuracy reference)
+-J^T T + Q_iv goes into qfrc_applied; the step is finished implicitly in the stiff passive
+laws and the muscles' force-velocity damping: MuJoCo's implicitfast update with the damping
+matrix built densely here (NeckSimulation._dense_implicit_step), or MuJoCo's own mj_step2
+with the damping written into the model (ModelOptions.implicit_solve='mujoco', the
+reference). With RK4 (the original's integrator, used as the speed and accuracy reference)
 the forces are held over the step.
 """
 
@@ -16,11 +19,16 @@ from neck_sim.checks import InputError
 from neck_sim.hill import MuscleSet
 from neck_sim.model_builder import build_mjcf, DATA_DIR, NeckModelData
 from neck_sim.model_tables import ModelTables
-from neck_sim.passive import (facet_compression, facet_stiffness, IntervertebralLaws,
-                              ligament_stiffness, ligament_tension)
+from neck_sim.passive import (facet_compression, facet_compression_and_stiffness,
+                              facet_stiffness, IntervertebralLaws, ligament_stiffness,
+                              ligament_tension, ligament_tension_and_stiffness)
 import numpy as np
+import scipy.linalg.lapack
 
 BAD_ACCELERATION = int(mujoco.mjtWarning.mjWARN_BADQACC)
+IMPLICIT_SOLVES = ('dense', 'mujoco')
+# LAPACK's Cholesky solve (a, b) -> (factor, x, info) of the implicit step's 48 x 48 system.
+_POSITIVE_SOLVE = scipy.linalg.lapack.dposv
 
 
 class SimulationError(RuntimeError):
@@ -43,6 +51,12 @@ class ModelOptions:
     # Integrate the stiff passive laws and the muscles' force-velocity damping implicitly
     # (implicit and implicitfast integrators only; see NeckSimulation._apply_forces).
     implicit_stiffness: bool = True
+    # With implicitfast and implicit_stiffness, who solves the implicit velocity update:
+    # 'dense' (the project: one dense 48 x 48 solve with the damping matrix J^T B J built by
+    # one matrix product) or 'mujoco' (the per-step damping written into the model for
+    # MuJoCo's implicitfast, which adds J^T B J tendon by tendon; the same step to rounding,
+    # about 250 us slower: the reference of the tests and of benchmarks/sim_speed.py).
+    implicit_solve: str = 'dense'
     # 'rigid': the skull welded to the world; 'vertical_free': welded to a carriage that
     # slides freely along z (see model_builder.build_mjcf).
     fixture: str = 'rigid'
@@ -55,6 +69,9 @@ class NeckModel:
     def __init__(self, options=None):
         """Build the MJCF from the tables, compile it and read the neutral lengths."""
         self.options = options or ModelOptions()
+        if self.options.implicit_solve not in IMPLICIT_SOLVES:
+            raise ValueError(f'implicit_solve must be one of {IMPLICIT_SOLVES}, got '
+                             f'{self.options.implicit_solve!r}')
         self.data = NeckModelData(self.options.data_dir)
         origins = {body: entry['origin'] for body, entry in self.data.bodies.items()}
         self.tables = ModelTables(self.options.data_dir, origins)
@@ -81,6 +98,8 @@ class NeckModel:
                                 zip(self.model.ten_J_rowadr, self.model.ten_J_rownnz)])
         if not np.array_equal(order, np.arange(order.size)):
             raise RuntimeError('unexpected tendon Jacobian layout')
+        self._jac_rownnz = self.model.ten_J_rownnz.copy()
+        self._jac_rowadr = self.model.ten_J_rowadr.copy()
         self.muscles = MuscleSet([m.pcsa for m in self.tables.muscles], rest[self.muscle_slice])
         self.muscle_mass = np.array([m.mass for m in self.tables.muscles])
         self.muscle_groups = [m.muscle for m in self.tables.muscles]
@@ -112,6 +131,34 @@ class NeckModel:
         dense = np.zeros((self.model.ntendon, self.model.nv))
         dense[self._jac_row, self._jac_col] = ten_j
         return dense
+
+    def fill_tendon_jacobian(self, ten_j, dense):
+        """Write MuJoCo's sparse tendon Jacobian values `ten_j` into `dense` (ntendon x nv)."""
+        mujoco.mju_sparse2dense(dense, ten_j, self._jac_rownnz, self._jac_rowadr,
+                                self._jac_col)
+
+    def tendon_laws(self, activation, length, velocity):
+        """
+        Return the tendon tensions [N], the muscle forces [N] and the tensions' slopes.
+
+        The slopes: d(tension)/d(length) [N/m] of the ligaments and facets (0 for the
+        muscles) and d(tension)/d(velocity) [N s/m] of the muscles (0 for the others). One
+        evaluation of each law (the simulation's hot path); equal to tendon_tensions,
+        tendon_stiffness and MuscleSet.damping to rounding.
+        """
+        muscle, lig, fac = self.muscle_slice, self.ligament_slice, self.facet_slice
+        tension = np.empty(self.model.ntendon)
+        stiffness = np.zeros(self.model.ntendon)
+        damping = np.zeros(self.model.ntendon)
+        tension[muscle], damping[muscle] = self.muscles.force_and_damping(
+            activation, length[muscle], velocity[muscle])
+        tension[lig], stiffness[lig] = ligament_tension_and_stiffness(
+            length[lig], self.neutral_length[lig], self.ligament_toe_rigidity,
+            self.ligament_rigidity, self.ligament_transition, self.ligament_slack)
+        push, stiffness[fac] = facet_compression_and_stiffness(
+            length[fac], self.neutral_length[fac], self.facet_gap)
+        tension[fac] = -push
+        return tension, tension[muscle].copy(), stiffness, damping
 
     def tendon_stiffness(self, length):
         """Return d(tension)/d(length) [N/m] (>= 0) of the ligaments and facets (0: muscles)."""
@@ -155,8 +202,18 @@ class NeckSimulation:
         self._implicit_passive = self.neck.options.implicit_stiffness and (
             self.model.opt.integrator in (mujoco.mjtIntegrator.mjINT_IMPLICIT,
                                           mujoco.mjtIntegrator.mjINT_IMPLICITFAST))
+        # The project's dense implicit solve (ModelOptions.implicit_solve) replaces MuJoCo's
+        # integrator step: MuJoCo then sees the compiled DOF damping and no tendon damping.
+        self._dense_implicit = (
+            self._implicit_passive and self.neck.options.implicit_solve == 'dense'
+            and self.model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
         self.model.dof_damping[:] = self.neck.base_dof_damping
-        self.model.tendon_damping[:] = self.neck.base_tendon_damping
+        self.model.tendon_damping[:] = (0.0 if self._dense_implicit
+                                        else self.neck.base_tendon_damping)
+        nv = self.model.nv
+        self._jacobian = np.zeros((self.model.ntendon, nv))
+        self._mass_matrix = np.zeros((nv, nv))
+        self._diagonal = np.arange(nv)
         self.reset()
 
     @property
@@ -231,16 +288,77 @@ class NeckSimulation:
         d.qfrc_applied[self.neck.neck_dofs] += self.neck.intervertebral.generalized_force(
             d.qpos[self.neck.neck_dofs])
 
+    def _dense_implicit_step(self):
+        """
+        Finish the step that mj_step1 began: forces, constraint, implicit update, advance.
+
+        The same step as MuJoCo's implicitfast with the damping of _apply_forces written into
+        the model (to rounding: a test compares them), cheaper: MuJoCo adds the tendon
+        damping's J^T B J tendon by tendon (333 tendons of up to 48 DOFs), here it is one
+        product of the dense Jacobian. The damping forces are applied explicitly and the
+        velocity update solves (M + dt D) qacc = qfrc_smooth + qfrc_constraint with
+        D = diag(DOF damping) + J^T diag(tendon damping) J, as mj_implicit does.
+        """
+        m, d, neck = self.model, self.data, self.neck
+        dt = m.opt.timestep
+        jacobian = self._jacobian
+        neck.fill_tendon_jacobian(d.ten_J, jacobian)
+        tension, self.muscle_force, stiffness, muscle_damping = neck.tendon_laws(
+            self.activation, d.ten_length, d.ten_velocity)
+        muscle = neck.muscle_slice
+        if not self.muscles_enabled:
+            tension[muscle] = 0.0
+            self.muscle_force = np.zeros(neck.n_muscles)
+            muscle_damping[:] = 0.0
+        # Ligaments and facets: backward Euler, their force includes -(C + dt K) v (see
+        # _apply_forces). Muscles: the linearized force-velocity step, their tension T(v)
+        # already holds the b v that the implicit damping b accounts for.
+        damping = neck.base_tendon_damping + dt * stiffness
+        total = tension + damping * d.ten_velocity
+        total[muscle] = tension[muscle]
+        damping += muscle_damping
+        applied = -(jacobian.T @ total)
+        dofs = neck.neck_dofs
+        force, joint_stiffness = neck.intervertebral.force_and_stiffness(d.qpos[dofs])
+        applied[dofs] += force - dt * joint_stiffness * d.qvel[dofs]
+        dof_damping = neck.base_dof_damping.copy()
+        dof_damping[dofs] += dt * joint_stiffness
+        d.qfrc_applied[:] = applied
+        d.xfrc_applied[neck.skull_id, 3:] = self.external_moment
+        # mj_step2 up to its integrator.
+        mujoco.mj_fwdActuation(m, d)
+        mujoco.mj_fwdAcceleration(m, d)
+        mujoco.mj_fwdConstraint(m, d)
+        mujoco.mj_sensorAcc(m, d)
+        mujoco.mj_checkAcc(m, d)
+        # mj_implicit (implicitfast) with D built here; damping >= 0 so D = W^T W + diag.
+        mujoco.mj_fullM(m, d, self._mass_matrix)
+        # The Jacobian is rebuilt next step: scale it in place (one 333 x 48 buffer in cache).
+        jacobian *= np.sqrt(dt * damping)[:, None]
+        matrix = self._mass_matrix + jacobian.T @ jacobian
+        matrix[self._diagonal, self._diagonal] += dt * dof_damping
+        _, qacc, info = _POSITIVE_SOLVE(matrix, d.qfrc_smooth + d.qfrc_constraint)
+        if info != 0:
+            raise SimulationError(f'implicit step matrix not positive definite at t = '
+                                  f'{d.time:.6f} s', time=float(d.time))
+        d.qvel += dt * qacc
+        mujoco.mj_integratePos(m, d.qpos, d.qvel, dt)
+        d.time += dt
+        d.qacc_warmstart[:] = d.qacc
+
     def step(self, count=1):
         """Advance `count` steps; raise SimulationError if the state goes non-finite."""
         m, d = self.model, self.data
         for _ in range(count):
             mujoco.mj_step1(m, d)
-            self._apply_forces()
-            if self._rk4:
-                mujoco.mj_step(m, d)
+            if self._dense_implicit:
+                self._dense_implicit_step()
             else:
-                mujoco.mj_step2(m, d)
+                self._apply_forces()
+                if self._rk4:
+                    mujoco.mj_step(m, d)
+                else:
+                    mujoco.mj_step2(m, d)
             if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
                 self._raise_non_finite()
             if d.warning[BAD_ACCELERATION].number:

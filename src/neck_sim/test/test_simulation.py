@@ -104,3 +104,38 @@ def test_time_stamps_round_in_nanoseconds():
     stamps = [to_time(k * 0.01) for k in range(1000)]
     values = [s.sec + 1e-9 * s.nanosec for s in stamps]
     assert all(b > a for a, b in zip(values, values[1:]))
+
+
+@pytest.mark.parametrize('fixed', [True, False])
+def test_dense_implicit_step_is_mujocos_implicitfast(fixed):
+    """
+    The project's dense implicit solve takes MuJoCo's implicitfast step (to rounding).
+
+    Reference: the same per-step damping written into the model for MuJoCo's own
+    implicitfast (ModelOptions(implicit_solve='mujoco')). Uneven activations, an external
+    moment and the muscles switched off part way exercise every force term.
+    """
+    rng = np.random.default_rng(7)
+    activation = rng.uniform(0.0, 0.6, 258)
+    states = []
+    for solve in ('dense', 'mujoco'):
+        sim = NeckSimulation(NeckModel(ModelOptions(implicit_solve=solve)))
+        sim.set_fixture(fixed)
+        sim.set_activation(activation)
+        sim.external_moment = np.array([0.3, -0.5, 0.2])
+        sim.run(0.2)
+        sim.muscles_enabled = False
+        sim.run(0.05)
+        states.append((sim.data.qpos.copy(), sim.data.qvel.copy(), sim.fixture_wrench()))
+    (qpos, qvel, (force, moment)), (qpos_ref, qvel_ref, (force_ref, moment_ref)) = states
+    assert np.abs(qpos - qpos_ref).max() < 1e-10
+    assert np.abs(qvel - qvel_ref).max() < 1e-7
+    assert np.abs(force - force_ref).max() < 1e-6 * max(1.0, np.abs(force_ref).max())
+    assert np.abs(moment - moment_ref).max() < 1e-6 * max(1.0, np.abs(moment_ref).max())
+    assert np.abs(qvel_ref).max() > 1e-3  # a moving state, not a trivial rest
+
+
+def test_unknown_implicit_solve_is_refused():
+    """A misspelt ModelOptions.implicit_solve is a clear error, not a silent default."""
+    with pytest.raises(ValueError, match='implicit_solve'):
+        NeckModel(ModelOptions(implicit_solve='sparse'))
