@@ -36,6 +36,7 @@ import proxsuite
 import qpsolvers
 from scipy import sparse
 from scipy.linalg import cho_factor, cho_solve
+from scipy.linalg.lapack import dgesv as _general_solve
 from scipy.optimize import linprog
 
 from neck_muscle_allocator.static_model import SCAPULAR_GROUPS  # noqa: I100
@@ -176,7 +177,7 @@ class BandedSeparableQP:
         rho [N m per multiplier unit] only weighs the multipliers against the row residuals
         in F; 10 took the fewest iterations on the neck problem (0.1 ... 1000 tried).
         """
-        self.h, self.g, self.a, self.c = hessian_diagonal, linear, matrix, upper
+        self.h, self.a, self.c = hessian_diagonal, matrix, upper
         self.rho = rho
         self.lam = np.zeros(matrix.shape[0])
         self.iterations = 0
@@ -186,6 +187,20 @@ class BandedSeparableQP:
         self.inverse_h = 1.0 / hessian_diagonal
         self._diagonal = np.diag_indices(matrix.shape[0])
         self.a_transpose = np.ascontiguousarray(matrix.T)
+        # x(lam) before clipping is H^-1 (A^T lam - g): A^T with H^-1 folded in (g's share
+        # is kept with g, see the property).
+        self._scaled_a_transpose = self.a_transpose * self.inverse_h[:, None]
+        self.g = linear
+
+    @property
+    def g(self):
+        """Return the linear cost term (a new one may be assigned)."""
+        return self._g
+
+    @g.setter
+    def g(self, linear):
+        self._g = np.asarray(linear, dtype=float)
+        self._scaled_g = self._g * self.inverse_h
 
     def unbounded_multipliers(self, lower, upper):
         """
@@ -204,44 +219,50 @@ class BandedSeparableQP:
         if fresh @ fresh < last @ last:
             self.lam = unbounded
 
-    def primal(self, lam):
-        """Return x(lam) and the mask of variables strictly inside their bounds."""
-        raw = (self.a_transpose @ lam - self.g) * self.inverse_h
-        free = (raw > 0.0) & (raw < self.c)
-        return np.clip(raw, 0.0, self.c), free
+    def _clipped_primal(self, lam):
+        # minimum(maximum()) is np.clip without its wrapper's cost: this and residual run
+        # about 100 times a load on random loads.
+        return np.minimum(np.maximum(self._scaled_a_transpose @ lam - self._scaled_g, 0.0),
+                          self.c)
+
+    def _free(self, x):
+        """Return the mask of variables strictly inside their bounds (x = x(lam))."""
+        return (x > 0.0) & (x < self.c)
 
     def residual(self, lam, lower, upper):
-        """Return F(lam), A x(lam), x(lam) and the free mask."""
-        x, free = self.primal(lam)
+        """Return F(lam), A x(lam) and x(lam)."""
+        x = self._clipped_primal(lam)
         w = self.a @ x
-        return w - np.clip(w - self.rho * lam, lower, upper), w, x, free
+        return w - np.minimum(np.maximum(w - self.rho * lam, lower), upper), w, x
 
     def solve(self, lower, upper, tol=SOLVER_TOLERANCE, max_iter=50):
         """Return x (or None) for the band [lower, upper], warm-started from the last solve."""
         lam = self.lam.copy()
-        f, w, x, free = self.residual(lam, lower, upper)
+        f, w, x = self.residual(lam, lower, upper)
         merit = f @ f
         for iteration in range(max_iter):
             if np.abs(f).max() <= tol:
                 self.lam, self.iterations = lam, iteration
                 return x
-            inside = (w - self.rho * lam > lower) & (w - self.rho * lam < upper)
-            free_metric = (self.a * (free * self.inverse_h)) @ self.a.T
+            shifted = w - self.rho * lam
+            inside = (shifted > lower) & (shifted < upper)
+            free_metric = (self.a * (self._free(x) * self.inverse_h)) @ self.a.T
             # Generalized Jacobian of x(lam) on the free variables. A nearly exact Newton step
             # first; if the line search stalls (few muscles free: a near-singular system),
-            # the step again with a share of the unconstrained metric added.
+            # the step again with a share of the unconstrained metric added. (Other orders
+            # of these trials, and keeping the share that worked, were tried: each left
+            # some random loads to the slow proxsuite fallback.)
             for regularization in REGULARIZATION:
                 jacobian = np.where(inside[:, None], 0.0,
                                     free_metric + regularization * self.full_metric)
                 jacobian[self._diagonal] += np.where(inside, self.rho, 1e-12)
-                try:
-                    step = np.linalg.solve(jacobian, -f)
-                except np.linalg.LinAlgError:
-                    continue
+                step, info = _general_solve(jacobian, -f)[2:]
+                if info != 0:
+                    continue  # singular
                 t = 1.0
                 while t > 1e-3:
                     trial = lam + t * step
-                    f_t, w_t, x_t, free_t = self.residual(trial, lower, upper)
+                    f_t, w_t, x_t = self.residual(trial, lower, upper)
                     if f_t @ f_t < (1.0 - 1e-4 * t) * merit:
                         break
                     t *= 0.5
@@ -250,7 +271,7 @@ class BandedSeparableQP:
                 break
             else:
                 return None
-            lam, f, w, x, free, merit = trial, f_t, w_t, x_t, free_t, f_t @ f_t
+            lam, f, w, x, merit = trial, f_t, w_t, x_t, f_t @ f_t
         return None
 
 
