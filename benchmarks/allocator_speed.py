@@ -2,8 +2,10 @@
 Benchmark: one 258-muscle allocation, and the MVC sweep, against generic QP solvers.
 
 In one run, on the same problems (full spinal equilibrium, 21 banded rows, 0 <= x <= 1):
-  * the project's allocator (MuscleAllocator.allocate: dual Newton fast path warm-started,
-    proxsuite fallback), and its proxsuite-only mode (set up once, bounds updated per load);
+  * the project's allocator (MuscleAllocator.allocate: dual Newton fast path warm-started
+    from the last or the most similar solved load, daqp then proxsuite as fallbacks) as the
+    node runs it (after its warm-up loads) and without the warm-up, and its proxsuite-only
+    mode (set up once, bounds updated per load);
   * qpsolvers.solve_qp with each installed solver (proxqp, daqp, osqp, highs, clarabel, piqp),
     which rebuilds the problem every call (the generic way);
 for a slowly varying load sequence and for random loads. Printed: median and 99th-percentile
@@ -24,7 +26,7 @@ os.environ.setdefault('OMP_NUM_THREADS', '1')
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
 from neck_muscle_allocator.allocator import (  # noqa: E402, I100, I101
-    MuscleAllocator, MVC_DIRECTIONS)
+    DEFAULT_WARM_UP_LOADS, MuscleAllocator, MVC_DIRECTIONS)
 from neck_muscle_allocator.static_model import STATIC_MODEL_FILES, StaticModel  # noqa: E402
 import numpy as np  # noqa: E402, I201
 import qpsolvers  # noqa: E402, I201
@@ -83,8 +85,10 @@ def main(argv=None):
             reference.append(reference_solver.cost(x))
         rows = []
         failures = {}
-        for mode in ('dual_newton', 'proxqp'):
+        for mode, warm_up in (('dual_newton', DEFAULT_WARM_UP_LOADS), ('dual_newton', 0),
+                              ('proxqp', 0)):
             solver = MuscleAllocator(model, 'full', solver=mode)
+            solver.warm_up(warm_up)
             times, costs, excess = [], [], []
             for load in loads:
                 start = time.perf_counter()
@@ -92,8 +96,9 @@ def main(argv=None):
                 times.append(time.perf_counter() - start)
                 costs.append(result.cost)
                 excess.append(result.residual - result.tolerance)
-            label = 'allocator (dual Newton + proxsuite)' if mode == 'dual_newton' else \
-                'allocator, proxsuite only'
+            label = ('allocator, proxsuite only' if mode == 'proxqp' else
+                     f'allocator (as the node: {warm_up} warm-up loads)' if warm_up else
+                     'allocator, no warm-up')
             rows.append((label, times, costs, excess))
         for generic in GENERIC:
             times, costs, excess = [], [], []

@@ -21,16 +21,19 @@ Variants: 'full' (all 21 rows of Eq. 9) and 't1c7' (only the three T1-C7 rows, a
 and Vasavada 1998). Per-group activation caps (e.g. scapular muscles at 0.3 or 0).
 
 The QP is set up once (Hessian, constraint matrix, bounds) and each new load only changes the
-constraint bounds, warm-started from the previous solution. The fast path (BandedSeparableQP,
-a semismooth Newton method on the 21-variable dual) exploits the diagonal Hessian; proxsuite
-solves whatever the fast path does not certify, clarabel (through qpsolvers) the rare case
-proxsuite cannot, and proxsuite is the reference in the tests and benchmarks.
+constraint bounds, warm-started from the previous solution or from that of the most similar
+load solved before (SolutionMemory; MuscleAllocator.warm_up fills it). The fast path
+(BandedSeparableQP, a semismooth Newton method on the 21-variable dual) exploits the diagonal
+Hessian; the active-set solver daqp solves whatever the fast path does not certify, then
+proxsuite, then clarabel (through qpsolvers) the rare case neither can; proxsuite is the
+reference in the tests and benchmarks.
 """
 
 import dataclasses
 import time
 import warnings
 
+import daqp
 import numpy as np
 import proxsuite
 import qpsolvers
@@ -65,6 +68,15 @@ LP_TIME_LIMIT = 1.0
 REGULARIZATION = (1e-9, 1e-3, 0.1)
 # Load fractions of the fast path's last attempt, from zero multipliers (see _solve_fast).
 CONTINUATION = (0.5, 1.0)
+# The fast path's memory of solved loads (SolutionMemory): entries kept, and how many of the
+# nearest are tried as starts. Random loads within strength (the atlas model, 1200 loads of
+# three seeds): p99 5.6-7.6 ms without it, 2.5-3.3 ms with it (benchmarks/allocator_speed.py).
+MEMORY_CAPACITY = 2000
+# Loads the allocator node solves at start-up to fill the memory (about 0.6 s).
+DEFAULT_WARM_UP_LOADS = 100
+# daqp's iteration limit: about 30 us an iteration here, the hardest random loads took 370.
+ACTIVE_SET_ITERATIONS = 2000
+MEMORY_CANDIDATES = 3
 PROXQP_GUESS = proxsuite.proxqp.InitialGuess.COLD_START_WITH_PREVIOUS_RESULT
 MVC_DIRECTIONS = {
     # name: unit head load [F (N); M (N m)] the head applies to the environment, T1 frame.
@@ -211,13 +223,19 @@ class BandedSeparableQP:
         """
         return cho_solve(self._full_factor, 0.5 * (lower + upper) + self._free_target)
 
-    def start_from_better(self, lower, upper):
-        """Start the next solve from the last or the unbounded multipliers, the closer."""
-        unbounded = self.unbounded_multipliers(lower, upper)
-        last = self.residual(self.lam, lower, upper)[0]
-        fresh = self.residual(unbounded, lower, upper)[0]
-        if fresh @ fresh < last @ last:
-            self.lam = unbounded
+    def start_from_better(self, lower, upper, candidates=()):
+        """
+        Start the next solve from the best of several multiplier vectors.
+
+        The last multipliers, the unbounded ones and `candidates` (e.g. those of similar
+        solved loads): the one whose F(lam) for this band is smallest.
+        """
+        best, best_merit = self.lam, np.inf
+        for lam in (self.lam, self.unbounded_multipliers(lower, upper), *candidates):
+            f = self.residual(lam, lower, upper)[0]
+            if f @ f < best_merit:
+                best, best_merit = lam, f @ f
+        self.lam = np.array(best, dtype=float)
 
     def _clipped_primal(self, lam):
         # minimum(maximum()) is np.clip without its wrapper's cost: this and residual run
@@ -273,6 +291,38 @@ class BandedSeparableQP:
                 return None
             lam, f, w, x, merit = trial, f_t, w_t, x_t, f_t @ f_t
         return None
+
+
+class SolutionMemory:
+    """
+    The multipliers of solved loads, to start a new load from those of the most similar.
+
+    Keys are the bands' middles (desired row moments net of the passive ones [N m]), the
+    only way a load enters the QP. A ring of `capacity` entries: the newest replace the
+    oldest, so the memory follows the loads the allocator is given.
+    """
+
+    def __init__(self, rows, capacity=MEMORY_CAPACITY):
+        """Hold up to `capacity` (key, multipliers) pairs of `rows` entries each."""
+        self.keys = np.zeros((capacity, rows))
+        self.multipliers = np.zeros((capacity, rows))
+        self.count = 0
+        self._next = 0
+
+    def add(self, key, multipliers):
+        """Remember the multipliers [scaled cost units] that solved the band around `key`."""
+        self.keys[self._next] = key
+        self.multipliers[self._next] = multipliers
+        self._next = (self._next + 1) % len(self.keys)
+        self.count = min(self.count + 1, len(self.keys))
+
+    def nearest(self, key, number=MEMORY_CANDIDATES):
+        """Return the multipliers of the (up to) `number` keys nearest to `key` [N m]."""
+        if not self.count:
+            return []
+        distance = np.square(self.keys[:self.count] - key).sum(axis=1)
+        closest = np.argpartition(distance, min(number, self.count) - 1)[:number]
+        return list(self.multipliers[closest])
 
 
 class MuscleAllocator:
@@ -338,7 +388,34 @@ class MuscleAllocator:
         # activation (a quick proof of infeasibility for loads far beyond the strength).
         self.row_reach = (np.minimum(self.matrix, 0.0) @ self.upper,
                           np.maximum(self.matrix, 0.0) @ self.upper)
+        self.memory = SolutionMemory(m)
+        # The active-set solver daqp, set up once, for what the fast path does not settle:
+        # 2-6 ms on those random loads, where proxsuite took 30-50 ms.
+        self.active_set = daqp.Model()
+        self._active_set_ready = self.active_set.setup(
+            hessian, self.cost_linear * self._scale, np.ascontiguousarray(self.matrix),
+            np.concatenate([self.upper, upper]), np.concatenate([np.zeros(n), lower]))[0] >= 0
+        self.active_set.settings = {'iter_limit': ACTIVE_SET_ITERATIONS}
         self.last_solver = None
+
+    def warm_up(self, count, seed=0):
+        """
+        Solve `count` random loads within the strength, to fill the memory of solved loads.
+
+        Directions with normal components of 100 N (horizontal force), 30 N (vertical) and
+        3 N m (moments), each at a uniform 5-95 % of its exact strength. Later answers do
+        not depend on it (the QP's optimum is unique), only their time. Returns the number
+        of loads the fast path solved. About 5 ms a load (the strength LP and the QP).
+        """
+        rng = np.random.default_rng(seed)
+        solved = 0
+        for _ in range(int(count)):
+            direction = rng.normal(size=6) * np.array([100.0, 100.0, 30.0, 3.0, 3.0, 3.0])
+            limit = self.max_scale(direction)
+            if limit:
+                self.allocate(*np.split(direction * limit * rng.uniform(0.05, 0.95), 2))
+                solved += self.last_solver == 'dual_newton'
+        return solved
 
     def _caps(self, caps):
         groups = np.array(self.model.muscle_groups)
@@ -397,8 +474,9 @@ class MuscleAllocator:
         width = self.band_width(load) + 10 * SOLVER_TOLERANCE
         if np.any(lower > self.row_reach[1]) or np.any(upper < self.row_reach[0]):
             return np.zeros(len(self.upper)), False  # beyond the reach of some row
-        # First from the last multipliers or, for a load unlike the last one, from those that
-        # would balance it with no muscle on a bound, whichever is closer; then by
+        # First from the best of: the last multipliers, those that would balance the load with
+        # no muscle on a bound, and those of the most similar loads solved before (the
+        # memory: for a load unlike the last, a start near its answer); then by
         # continuation from zero through half the load. The Newton iteration can stall where
         # the multipliers put every muscle on a bound (loads that need many muscles at their
         # cap; a plain restart from zero settled none of those on the benchmark's random
@@ -414,7 +492,8 @@ class MuscleAllocator:
                 if number:
                     self.fast.lam[:] = 0.0
                 else:
-                    self.fast.start_from_better(lower, upper)
+                    self.fast.start_from_better(lower, upper, self.memory.nearest(
+                        0.5 * (lower + upper)))
                 if stages is None:
                     activation = self.fast.solve(lower, upper)
                 else:
@@ -424,6 +503,7 @@ class MuscleAllocator:
                             break
             if activation is not None and self.residual(activation, load) <= width:
                 self.last_solver = 'dual_newton'
+                self.memory.add(0.5 * (lower + upper), self.fast.lam)
                 return activation, True
         self.fast.lam[:] = 0.0  # a failed solve leaves a poor warm start
         return activation, False
@@ -447,14 +527,23 @@ class MuscleAllocator:
             self.fast.lam = -np.asarray(self.qp.results.z[:len(lower)])
         return activation, solved
 
-    def solve_qp(self, load):
-        """Solve the load-sharing QP for `load`; return (activation, solved?)."""
+    def solve_qp(self, load, fast_tried=False):
+        """
+        Solve the load-sharing QP for `load`; return (activation, solved?).
+
+        fast_tried: the fast path has just failed on this load (go on from there).
+        """
         lower, upper = self._band(load)
         if self.solver == 'dual_newton':
-            activation, solved = self._solve_fast(load)
+            if not fast_tried:
+                activation, solved = self._solve_fast(load)
+                if solved:
+                    return activation, True
+            # No convergence (an infeasible load, or a hard case): the active-set solver,
+            # then proxsuite, decide.
+            activation, solved = self._solve_active_set(lower, upper, load)
             if solved:
                 return activation, True
-            # No convergence (an infeasible load, or a hard case): proxsuite decides.
         self.last_solver = 'proxqp'
         activation, solved = self._solve_proxqp(lower, upper, load)
         if not solved:
@@ -465,6 +554,25 @@ class MuscleAllocator:
             # proxsuite's row multipliers z (H x + g + C^T z = 0, same scaled cost as the fast
             # path) are -lam: seed the fast path with them.
             self.fast.lam = -np.asarray(self.qp.results.z[:len(lower)])
+        return activation, solved
+
+    def _solve_active_set(self, lower, upper, load):
+        """Solve with daqp from an empty active set; return (activation, solved?)."""
+        if not self._active_set_ready:
+            return np.zeros(len(self.upper)), False
+        self.last_solver = 'daqp'
+        n = len(self.upper)
+        self.active_set.update(bupper=np.concatenate([self.upper, upper]),
+                               blower=np.concatenate([np.zeros(n), lower]),
+                               sense=np.zeros(n + len(lower), dtype=np.int32))
+        x, _, exitflag, info = self.active_set.solve()
+        if exitflag < 1:
+            return np.zeros(n), False
+        activation = np.clip(x, 0.0, self.upper)
+        solved = self.residual(activation, load) <= self.band_width(load) + 10 * SOLVER_TOLERANCE
+        if solved:
+            # daqp's row multipliers are -lam, as proxsuite's: seed the fast path with them.
+            self.fast.lam = -np.asarray(info['lam'][n:], dtype=float)
         return activation, solved
 
     def _solve_interior_point(self, lower, upper, load):
@@ -524,7 +632,7 @@ class MuscleAllocator:
                 if limit is not None and limit >= 1.0 + LIMIT_MARGIN - 1e-9:
                     # Clearly inside the strength envelope: a hard case for the fast path.
                     limit = None
-                    activation, solved = self.solve_qp(load)
+                    activation, solved = self.solve_qp(load, fast_tried=True)
                 # Within LIMIT_MARGIN of the limit (an MVC step) or beyond it: solved below
                 # at MVC_FRACTION of the largest feasible load, where the fast path works.
         else:

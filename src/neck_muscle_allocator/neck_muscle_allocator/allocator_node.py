@@ -68,6 +68,13 @@ class AllocatorNode(Node):
             description="activation caps 'group:value' ('scapular:0.3'); [''] for none"))
         self.declare_parameter('solver', 'dual_newton', ParameterDescriptor(
             description="'dual_newton' (fast path, proxsuite fallback) or 'proxqp'"))
+        self.declare_parameter('warm_up_loads', allocator.DEFAULT_WARM_UP_LOADS,
+                               ParameterDescriptor(
+                                   description='random loads within strength solved at start '
+                                               'and after a settings change, so that a load '
+                                               'unlike the last starts near its answer (0: '
+                                               'none; answers do not depend on it)',
+                                   read_only=True))
         self.declare_parameter('load_policy', 'queue', ParameterDescriptor(
             description="'queue': every load solved in order; 'keep_latest': a load that "
                         'waits while a newer one arrives is answered STATUS_SKIPPED unsolved',
@@ -120,8 +127,10 @@ class AllocatorNode(Node):
     def _make_solver(self, overrides):
         values = self._settings(overrides)
         caps = parse_caps([c for c in values['caps'] if c])
-        return allocator.MuscleAllocator(self.model, values['variant'], values['tolerance'],
-                                         caps, values['solver'])
+        solver = allocator.MuscleAllocator(self.model, values['variant'], values['tolerance'],
+                                           caps, values['solver'])
+        solver.warm_up(self.get_parameter('warm_up_loads').value)
+        return solver
 
     def _on_parameters(self, parameters):
         overrides = {p.name: p.value for p in parameters

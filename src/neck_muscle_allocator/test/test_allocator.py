@@ -109,6 +109,59 @@ def test_fast_path_settles_random_loads_unaided(name):
         solved += 1
 
 
+def test_solution_memory_is_a_ring_that_returns_the_nearest():
+    """The memory keeps the newest `capacity` entries and returns the nearest keys' values."""
+    memory = allocator.SolutionMemory(2, capacity=3)
+    assert memory.nearest(np.zeros(2)) == []
+    for k in range(5):  # keys (k, 0), multipliers (k, k); entries 0 and 1 are overwritten
+        memory.add(np.array([float(k), 0.0]), np.array([float(k), float(k)]))
+    assert memory.count == 3
+    nearest = memory.nearest(np.array([0.2, 0.0]), number=1)
+    np.testing.assert_array_equal(nearest[0], [2.0, 2.0])
+    assert sorted(m[0] for m in memory.nearest(np.zeros(2), number=5)) == [2.0, 3.0, 4.0]
+
+
+def test_answers_do_not_depend_on_the_memory(model):
+    """A warmed-up allocator and a fresh one give the same activations (the optimum is one)."""
+    warm = MuscleAllocator(model, 'full')
+    assert warm.warm_up(20, seed=3) == 20
+    assert warm.memory.count >= 20
+    fresh = MuscleAllocator(model, 'full')
+    rng = np.random.default_rng(11)
+    for _ in range(10):
+        direction = rng.normal(size=6) * np.array([100, 100, 0, 3, 3, 3])
+        load = direction * fresh.max_scale(direction) * 0.6
+        a = warm.allocate(load[:3], load[3:])
+        b = fresh.allocate(load[:3], load[3:])
+        assert a.status == b.status == allocator.STATUS_OK
+        assert np.abs(a.activation - b.activation).max() < 1e-4
+        assert a.cost == pytest.approx(b.cost, rel=1e-6)
+
+
+def test_active_set_fallback_gives_the_optimum(model, monkeypatch):
+    """
+    When the fast path gives up, daqp answers with the same optimum and multipliers.
+
+    References: the fast path itself (a KKT point to 1e-6) to 1e-6 of the cost, proxsuite
+    (warm-started from load to load, it stops up to 1e-5 above) to 1e-5.
+    """
+    fast = MuscleAllocator(model, 'full')
+    exact = MuscleAllocator(model, 'full')
+    reference = MuscleAllocator(model, 'full', solver='proxqp')
+    monkeypatch.setattr(fast.fast, 'solve', lambda lower, upper: None)
+    for load in LOADS:
+        answer = fast.allocate(load[:3], load[3:])
+        assert fast.last_solver == 'daqp'
+        assert answer.status == allocator.STATUS_OK
+        assert kkt_violation(fast, answer.activation, load) < 1e-4
+        assert answer.cost == pytest.approx(exact.allocate(load[:3], load[3:]).cost, rel=1e-6)
+        assert answer.cost == pytest.approx(reference.allocate(load[:3], load[3:]).cost,
+                                            rel=1e-5)
+        # The multipliers daqp leaves solve the fast path's equations for this load.
+        lower, upper = fast._band(load)
+        assert np.abs(fast.fast.residual(fast.fast.lam, lower, upper)[0]).max() < 1e-6
+
+
 def test_homogeneous_problem_scales_exactly(model):
     """
     Without gravity and the linear cost term, x(s w) = s x(w): the same pattern family.
