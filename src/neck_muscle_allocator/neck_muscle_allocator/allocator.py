@@ -38,8 +38,8 @@ import numpy as np
 import proxsuite
 import qpsolvers
 from scipy import sparse
-from scipy.linalg import cho_factor, cho_solve
-from scipy.linalg.lapack import dgesv as _general_solve
+from scipy.linalg import cho_factor
+from scipy.linalg.lapack import dgesv as _general_solve, dpotrs as _cholesky_solve
 from scipy.optimize import linprog
 
 from neck_muscle_allocator.static_model import SCAPULAR_GROUPS  # noqa: I100
@@ -72,6 +72,9 @@ CONTINUATION = (0.5, 1.0)
 # nearest are tried as starts. Random loads within strength (the atlas model, 1200 loads of
 # three seeds): p99 5.6-7.6 ms without it, 2.5-3.3 ms with it (benchmarks/allocator_speed.py).
 MEMORY_CAPACITY = 2000
+# A load whose F at the last multipliers is within this many band half-widths counts as
+# like the last one: it starts there without looking for another start.
+NEAR_LAST = 2.0
 # Loads the allocator node solves at start-up to fill the memory (about 0.6 s).
 DEFAULT_WARM_UP_LOADS = 100
 # daqp's iteration limit: about 30 us an iteration here, the hardest random loads took 370.
@@ -221,7 +224,8 @@ class BandedSeparableQP:
         x = (A^T lam - g) / h unclipped, so A x = mid gives (A H^-1 A^T) lam = mid + A H^-1 g:
         a start that depends on the load only, not on the previous one.
         """
-        return cho_solve(self._full_factor, 0.5 * (lower + upper) + self._free_target)
+        return _cholesky_solve(self._full_factor[0],
+                               0.5 * (lower + upper) + self._free_target, lower=0)[0]
 
     def start_from_better(self, lower, upper, candidates=()):
         """
@@ -491,7 +495,10 @@ class MuscleAllocator:
             with np.errstate(over='ignore', invalid='ignore'):  # absurd loads: overflow = fail
                 if number:
                     self.fast.lam[:] = 0.0
-                else:
+                elif (np.abs(self.fast.residual(self.fast.lam, lower, upper)[0]).max()
+                      > NEAR_LAST * 0.5 * (upper - lower).max()):
+                    # Not a load like the last (whose multipliers then won in every case
+                    # of the benchmark's sequences): look for a better start.
                     self.fast.start_from_better(lower, upper, self.memory.nearest(
                         0.5 * (lower + upper)))
                 if stages is None:
@@ -509,11 +516,19 @@ class MuscleAllocator:
         return activation, False
 
     def _solve_near_limit(self, load, guess):
-        """Solve the QP with the fast path, else proxsuite warm-started from `guess`."""
-        activation, solved = self._solve_fast(load)
+        """
+        Solve the QP for a load just inside the strength limit (an MVC step).
+
+        The fast path's first attempt, then daqp (whose active set settles these nearly
+        pointlike feasible sets in a few ms), then proxsuite warm-started from `guess`.
+        """
+        activation, solved = self._solve_fast(load, thorough=False)
         if solved:
             return activation, True
         lower, upper = self._band(load)
+        activation, solved = self._solve_active_set(lower, upper, load)
+        if solved:
+            return activation, True
         self.last_solver = 'proxqp'
         self.qp.update(l=lower, u=upper, update_preconditioner=False)
         self.qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START
