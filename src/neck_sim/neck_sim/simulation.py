@@ -23,12 +23,12 @@ from neck_sim.passive import (facet_compression, facet_compression_and_stiffness
                               facet_stiffness, IntervertebralLaws, ligament_stiffness,
                               ligament_tension, ligament_tension_and_stiffness)
 import numpy as np
-import scipy.linalg.lapack
 
 BAD_ACCELERATION = int(mujoco.mjtWarning.mjWARN_BADQACC)
 IMPLICIT_SOLVES = ('dense', 'mujoco')
-# LAPACK's Cholesky solve (a, b) -> (factor, x, info) of the implicit step's 48 x 48 system.
-_POSITIVE_SOLVE = scipy.linalg.lapack.dposv
+# Pivots of the implicit step's Cholesky factorization at or below this mean a matrix that
+# is not positive definite (mju_cholFactor then counts a lower rank).
+_MIN_PIVOT = 1e-15
 
 
 class SimulationError(RuntimeError):
@@ -61,6 +61,42 @@ class ModelOptions:
     # slides freely along z (see model_builder.build_mjcf).
     fixture: str = 'rigid'
     data_dir: str = str(DATA_DIR)
+
+
+def tendon_band_groups(rownnz, rowadr, colind, nv, call_cost=20000):
+    """
+    Order the tendons by the DOF band their Jacobian rows span and group them.
+
+    Returns (order, groups): tendon indices sorted by band, and (first row, last row + 1,
+    first DOF, last DOF + 1) per group of consecutive rows, so that J^T diag(b) J is the sum
+    of the groups' dense products over their bands only. Groups minimize the multiply-adds
+    plus `call_cost` per group (one BLAS call). In this model every row starts at DOF 0 and
+    ends at a joint's last DOF: eight bands, merged into a few groups.
+    """
+    low = np.array([colind[a:a + n].min() if n else 0 for a, n in zip(rowadr, rownnz)])
+    high = np.array([colind[a:a + n].max() + 1 if n else 0 for a, n in zip(rowadr, rownnz)])
+    order = np.lexsort((low, high))
+    low, high = low[order], high[order]
+    cuts = [0] + [k for k in range(1, len(order)) if high[k] != high[k - 1]] + [len(order)]
+
+    def cost(a, b):  # rows cuts[a] .. cuts[b] in one group
+        width = high[cuts[b] - 1] - low[cuts[a]:cuts[b]].min()
+        return (cuts[b] - cuts[a]) * width * (width + 1) / 2 + call_cost
+
+    best = [0.0] + [np.inf] * (len(cuts) - 1)
+    start = [0] * len(cuts)
+    for b in range(1, len(cuts)):
+        for a in range(b):
+            total = best[a] + cost(a, b)
+            if total < best[b]:
+                best[b], start[b] = total, a
+    groups, b = [], len(cuts) - 1
+    while b > 0:
+        a = start[b]
+        rows = slice(cuts[a], cuts[b])
+        groups.append((cuts[a], cuts[b], int(low[rows].min()), int(high[cuts[b] - 1])))
+        b = a
+    return order, groups[::-1]
 
 
 class NeckModel:
@@ -100,6 +136,8 @@ class NeckModel:
             raise RuntimeError('unexpected tendon Jacobian layout')
         self._jac_rownnz = self.model.ten_J_rownnz.copy()
         self._jac_rowadr = self.model.ten_J_rowadr.copy()
+        self.band_order, self.band_groups = tendon_band_groups(
+            self._jac_rownnz, self._jac_rowadr, self._jac_col, self.model.nv)
         self.muscles = MuscleSet([m.pcsa for m in self.tables.muscles], rest[self.muscle_slice])
         self.muscle_mass = np.array([m.mass for m in self.tables.muscles])
         self.muscle_groups = [m.muscle for m in self.tables.muscles]
@@ -132,10 +170,16 @@ class NeckModel:
         dense[self._jac_row, self._jac_col] = ten_j
         return dense
 
-    def fill_tendon_jacobian(self, ten_j, dense):
-        """Write MuJoCo's sparse tendon Jacobian values `ten_j` into `dense` (ntendon x nv)."""
-        mujoco.mju_sparse2dense(dense, ten_j, self._jac_rownnz, self._jac_rowadr,
-                                self._jac_col)
+    def fill_tendon_jacobian(self, ten_j, dense, order=None):
+        """
+        Write MuJoCo's sparse tendon Jacobian values `ten_j` into `dense` (ntendon x nv).
+
+        order: tendon indices, one per row of `dense` (default: MuJoCo's order).
+        """
+        rownnz, rowadr = self._jac_rownnz, self._jac_rowadr
+        if order is not None:
+            rownnz, rowadr = rownnz[order], rowadr[order]
+        mujoco.mju_sparse2dense(dense, ten_j, rownnz, rowadr, self._jac_col)
 
     def tendon_laws(self, activation, length, velocity):
         """
@@ -214,6 +258,7 @@ class NeckSimulation:
         self._jacobian = np.zeros((self.model.ntendon, nv))
         self._mass_matrix = np.zeros((nv, nv))
         self._diagonal = np.arange(nv)
+        self._acceleration = np.zeros(nv)
         self.reset()
 
     @property
@@ -302,7 +347,8 @@ class NeckSimulation:
         m, d, neck = self.model, self.data, self.neck
         dt = m.opt.timestep
         jacobian = self._jacobian
-        neck.fill_tendon_jacobian(d.ten_J, jacobian)
+        order = neck.band_order  # the Jacobian's rows in band order (see the product below)
+        neck.fill_tendon_jacobian(d.ten_J, jacobian, order)
         tension, self.muscle_force, stiffness, muscle_damping = neck.tendon_laws(
             self.activation, d.ten_length, d.ten_velocity)
         muscle = neck.muscle_slice
@@ -317,7 +363,7 @@ class NeckSimulation:
         total = tension + damping * d.ten_velocity
         total[muscle] = tension[muscle]
         damping += muscle_damping
-        applied = -(jacobian.T @ total)
+        applied = -(jacobian.T @ total[order])
         dofs = neck.neck_dofs
         force, joint_stiffness = neck.intervertebral.force_and_stiffness(d.qpos[dofs])
         applied[dofs] += force - dt * joint_stiffness * d.qvel[dofs]
@@ -334,13 +380,17 @@ class NeckSimulation:
         # mj_implicit (implicitfast) with D built here; damping >= 0 so D = W^T W + diag.
         mujoco.mj_fullM(m, d, self._mass_matrix)
         # The Jacobian is rebuilt next step: scale it in place (one 333 x 48 buffer in cache).
-        jacobian *= np.sqrt(dt * damping)[:, None]
-        matrix = self._mass_matrix + jacobian.T @ jacobian
+        jacobian *= np.sqrt(dt * damping[order])[:, None]
+        matrix = self._mass_matrix
+        for first, end, low, high in neck.band_groups:  # each group's rows span its band only
+            rows = jacobian[first:end, low:high]
+            matrix[low:high, low:high] += rows.T @ rows
         matrix[self._diagonal, self._diagonal] += dt * dof_damping
-        _, qacc, info = _POSITIVE_SOLVE(matrix, d.qfrc_smooth + d.qfrc_constraint)
-        if info != 0:
+        if mujoco.mju_cholFactor(matrix, _MIN_PIVOT) != len(matrix):
             raise SimulationError(f'implicit step matrix not positive definite at t = '
                                   f'{d.time:.6f} s', time=float(d.time))
+        qacc = self._acceleration
+        mujoco.mju_cholSolve(qacc, matrix, d.qfrc_smooth + d.qfrc_constraint)
         d.qvel += dt * qacc
         mujoco.mj_integratePos(m, d.qpos, d.qvel, dt)
         d.time += dt
