@@ -38,7 +38,11 @@ DISC_LAWS = {'Table 1': {}, 'shear x3': {'shear_scale': 3.0},
              'preload-stiffened shear and rotation': {'preload': 'all'},
              'upper joints in contact shear': {'upper_shear': 'contact'},
              'shear x10, upper joints in contact shear': {'shear_scale': 10.0,
-                                                          'upper_shear': 'contact'}}
+                                                          'upper_shear': 'contact'},
+             'muscle short-range stiffness q=10': {'short_range_stiffness': 10.0},
+             'muscle short-range stiffness q=40': {'short_range_stiffness': 40.0}}
+# Study laws that are model options rather than disc-law arguments.
+MODEL_OPTION_LAWS = ('short_range_stiffness',)
 # (static model, fixture, band, disc laws): the paper's reproduction first, then the
 # alternatives, then the disc-law studies (not the model: Table 1 fixes the disc laws).
 DESIGNS = (
@@ -58,6 +62,8 @@ DESIGNS = (
     ('atlas', 'vertical_free', 0.01, 'upper joints in contact shear'),
     ('paper', 'vertical_free', 0.01, 'upper joints in contact shear'),
     ('atlas', 'vertical_free', 0.01, 'shear x10, upper joints in contact shear'),
+    ('atlas', 'vertical_free', 0.01, 'muscle short-range stiffness q=10'),
+    ('atlas', 'vertical_free', 0.01, 'muscle short-range stiffness q=40'),
 )
 MVC_DIRECTIONS = ('flexion', 'extension', 'lateral_left', 'axial_rotation_left')
 # Ranges of the experimental study means (validation/mvc_head_force.csv, mvc_moment_t1c7.csv
@@ -76,12 +82,15 @@ def strength(static_model, tolerance):
 
 
 def disc_variant(name, fixture, laws):
-    """Return (dynamic model, static model `name`) with the disc laws DISC_LAWS[laws]."""
+    """Return (dynamic model, static model `name`) with the study laws DISC_LAWS[laws]."""
     from neck_muscle_allocator.static_model import build_static_model
     from neck_sim.passive import IntervertebralLaws
     from neck_sim.simulation import ModelOptions, NeckModel
-    neck = NeckModel(ModelOptions(fixture=fixture))
-    neck.intervertebral = IntervertebralLaws(**DISC_LAWS[laws])
+    arguments = DISC_LAWS[laws]
+    options = {k: v for k, v in arguments.items() if k in MODEL_OPTION_LAWS}
+    neck = NeckModel(ModelOptions(fixture=fixture, **options))
+    neck.intervertebral = IntervertebralLaws(
+        **{k: v for k, v in arguments.items() if k not in MODEL_OPTION_LAWS})
     return neck, build_static_model(neck, joint_set=name)
 
 
@@ -135,7 +144,7 @@ def write(rows, out):
              'from T1-C7-only to full equilibrium (the paper: flexion 46 %, axial rotation '
              f'81 %, extension 3 %). Experiments (range of study means): {ranges} '
              '(flexion, extension, lateral bending in N; axial rotation in N m).', '',
-             '| static model | fixture | band | disc laws | deviation max / mean | '
+             '| static model | fixture | band | laws | deviation max / mean | '
              'skull motion max | steps with buckling modes | steps not settled in 1 s | '
              'MVC flexion | extension | lateral | axial rotation | MVC in the experimental '
              'ranges |',
@@ -167,7 +176,14 @@ def write(rows, out):
               'under 200 and 400 N of compression (2.2 and 2.9 times; porcine lumbar '
               "segments), at each disc's own compressive force. Upper joints in contact "
               "shear: C2-C1 and C1-C0, which have no disc, resist shear with the facets' "
-              "contact stiffness (1644 N/mm) instead of Table 1's.", '']
+              "contact stiffness (1644 N/mm) instead of Table 1's. Muscle short-range "
+              'stiffness: each active segment also a spring of q F_0 / l_0 about its neutral '
+              'length within 2 % of l_opt (hill.MuscleSet; the form and the q of 10-40 of '
+              'the spinal-stability literature), set when the activation is: the spine '
+              "compresses and deforms under the muscles' pull, so the springs shorten and "
+              "take force off the muscles, and the deviation grows with q. A real muscle's "
+              'short-range stiffness acts about the length at which its force developed, '
+              'so it cannot hold the neck nearer the static model in steady state.', '']
     (out / 'tradeoff.md').write_text('\n'.join(lines))
     return out / 'tradeoff.md'
 

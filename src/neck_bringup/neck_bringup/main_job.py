@@ -366,7 +366,10 @@ def plot_wrenches(bag, final, path):
 def write_failure_report(out, reason, lines, bag, protocol, static_model):
     """Write report.md for a run that did not finish: why, the errors seen, what was kept."""
     out.mkdir(parents=True, exist_ok=True)
-    pattern = re.compile(r'error|Traceback|died|killed', re.IGNORECASE)
+    # Errors, and the runner's lines that name a node that failed or exited non-zero (a run
+    # that ended with no error line still says which node ended it).
+    pattern = re.compile(r'error|Traceback|died|killed|failed node|exited with code (?!0$)',
+                         re.IGNORECASE)
     errors = [line for line in lines if pattern.search(line)][-20:]
     text = [f'# Validation run FAILED: {protocol}, static model {static_model}', '',
             f'Reason: {reason}.', '', f'Date: {datetime.datetime.now().isoformat()}', '']

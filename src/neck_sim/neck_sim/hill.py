@@ -32,6 +32,9 @@ class HillParameters:
 
 
 TABLE2 = HillParameters()
+# Range of the optional short-range stiffness, a fraction of l_opt (estimate: the elastic
+# limit of the cross-bridges is of the order of 1 % of the fibre length).
+SHORT_RANGE = 0.02
 
 
 def force_length(l_r, params=TABLE2):
@@ -95,12 +98,18 @@ def passive_stress_factor(l_r, params=TABLE2):
 class MuscleSet:
     """The Hill law of a fixed set of segments; evaluate forces from lengths and velocities."""
 
-    def __init__(self, pcsa, neutral_length, params=TABLE2):
+    def __init__(self, pcsa, neutral_length, params=TABLE2, short_range_stiffness=0.0,
+                 short_range=SHORT_RANGE):
         """
         Store per-segment constants.
 
         pcsa: physiological cross-sectional areas [m^2]; neutral_length: l_0, the segment
         path length in the neutral posture [m]. l_opt = 1.05 l_0, v_max = 6 l_opt / s.
+        short_range_stiffness: q [-] of an optional short-range stiffness about l_0 (a study,
+        not de Bruijn's law; 0 = none): the active force changes by q F_0 / l_0 per metre of
+        stretch within +-short_range l_opt of l_0 (F_0: the active isometric force at l_0),
+        the form k = q F / L of the spinal-stability literature (Bergmark 1989; Cholewicki
+        and McGill 1996, who used q of about 10 to 40).
         """
         self.params = params
         self.pcsa = np.asarray(pcsa, dtype=float)
@@ -112,6 +121,28 @@ class MuscleSet:
         self.optimum_length = params.optimum_length_ratio * self.neutral_length
         self.max_velocity = params.vmax_per_lopt * self.optimum_length
         self.max_active_force = params.sigma_max * self.pcsa
+        if not (np.isfinite(short_range_stiffness) and short_range_stiffness >= 0
+                and np.isfinite(short_range) and short_range > 0):
+            raise ValueError('short_range_stiffness must be >= 0 and short_range > 0')
+        self.short_range_stiffness = float(short_range_stiffness)
+        # [N/m per unit activation] and [m]: the short-range spring about l_0.
+        self._short_range_slope = (self.short_range_stiffness * self.isometric_neutral_force()
+                                   / self.neutral_length)
+        self._short_range = short_range * self.optimum_length
+
+    def short_range_terms(self, activation, length):
+        """
+        Return the short-range force [N] and its stiffness d/dl [N/m] (zeros when q = 0).
+
+        A spring of activation * q F_0 / l_0 about l_0, its force held at the range's ends.
+        """
+        if not self.short_range_stiffness:
+            return np.zeros_like(self.pcsa), np.zeros_like(self.pcsa)
+        slope = activation * self._short_range_slope
+        stretch = length - self.neutral_length
+        inside = np.abs(stretch) < self._short_range
+        return (slope * np.clip(stretch, -self._short_range, self._short_range),
+                slope * inside)
 
     def forces(self, activation, length, velocity):
         """
@@ -123,6 +154,8 @@ class MuscleSet:
         v_r = velocity / self.max_velocity
         f_ce = (activation * self.max_active_force * force_velocity(v_r, self.params)
                 * force_length(l_r, self.params))
+        if self.short_range_stiffness:
+            f_ce = f_ce + self.short_range_terms(activation, length)[0]
         f_pe = self.pcsa * passive_stress_factor(l_r, self.params)
         return f_ce + f_pe, f_ce, f_pe
 
@@ -137,6 +170,8 @@ class MuscleSet:
         active = activation * self.max_active_force * force_length(l_r, self.params)
         factor, slope = force_velocity_and_slope(v_r, self.params)
         force = active * factor + self.pcsa * passive_stress_factor(l_r, self.params)
+        if self.short_range_stiffness:
+            force += self.short_range_terms(activation, length)[0]
         return force, active * slope / self.max_velocity
 
     def damping(self, activation, length, velocity):

@@ -57,6 +57,9 @@ class ModelOptions:
     # MuJoCo's implicitfast, which adds J^T B J tendon by tendon; the same step to rounding,
     # about 250 us slower: the reference of the tests and of benchmarks/sim_speed.py).
     implicit_solve: str = 'dense'
+    # q of the muscles' short-range stiffness about their neutral length (a study: 0, de
+    # Bruijn's Hill law, is the model; see hill.MuscleSet).
+    short_range_stiffness: float = 0.0
     # 'rigid': the skull welded to the world; 'vertical_free': welded to a carriage that
     # slides freely along z (see model_builder.build_mjcf).
     fixture: str = 'rigid'
@@ -138,7 +141,8 @@ class NeckModel:
         self._jac_rowadr = self.model.ten_J_rowadr.copy()
         self.band_order, self.band_groups = tendon_band_groups(
             self._jac_rownnz, self._jac_rowadr, self._jac_col, self.model.nv)
-        self.muscles = MuscleSet([m.pcsa for m in self.tables.muscles], rest[self.muscle_slice])
+        self.muscles = MuscleSet([m.pcsa for m in self.tables.muscles], rest[self.muscle_slice],
+                                 short_range_stiffness=self.options.short_range_stiffness)
         self.muscle_mass = np.array([m.mass for m in self.tables.muscles])
         self.muscle_groups = [m.muscle for m in self.tables.muscles]
         ligaments = self.tables.ligaments
@@ -185,10 +189,10 @@ class NeckModel:
         """
         Return the tendon tensions [N], the muscle forces [N] and the tensions' slopes.
 
-        The slopes: d(tension)/d(length) [N/m] of the ligaments and facets (0 for the
-        muscles) and d(tension)/d(velocity) [N s/m] of the muscles (0 for the others). One
-        evaluation of each law (the simulation's hot path); equal to tendon_tensions,
-        tendon_stiffness and MuscleSet.damping to rounding.
+        The slopes: d(tension)/d(length) [N/m] of the ligaments and facets (the muscles'
+        short-range stiffness, 0 without it) and d(tension)/d(velocity) [N s/m] of the
+        muscles (0 for the others). One evaluation of each law (the simulation's hot path);
+        equal to tendon_tensions, tendon_stiffness and MuscleSet.damping to rounding.
         """
         muscle, lig, fac = self.muscle_slice, self.ligament_slice, self.facet_slice
         tension = np.empty(self.model.ntendon)
@@ -202,6 +206,8 @@ class NeckModel:
         push, stiffness[fac] = facet_compression_and_stiffness(
             length[fac], self.neutral_length[fac], self.facet_gap)
         tension[fac] = -push
+        if self.muscles.short_range_stiffness:
+            stiffness[muscle] = self.muscles.short_range_terms(activation, length[muscle])[1]
         return tension, tension[muscle].copy(), stiffness, damping
 
     def tendon_stiffness(self, length):
@@ -325,6 +331,8 @@ class NeckSimulation:
             if self.muscles_enabled:
                 damping[muscle] += self.neck.muscles.damping(
                     self.activation, d.ten_length[muscle], d.ten_velocity[muscle])
+                damping[muscle] += dt * self.neck.muscles.short_range_terms(
+                    self.activation, d.ten_length[muscle])[1]
             m.tendon_damping[:] = damping
             tension[muscle] -= damping[muscle] * d.ten_velocity[muscle]
             # mj_step1 computed the damping forces with the old coefficients: redo them.
@@ -356,6 +364,7 @@ class NeckSimulation:
             tension[muscle] = 0.0
             self.muscle_force = np.zeros(neck.n_muscles)
             muscle_damping[:] = 0.0
+            stiffness[muscle] = 0.0
         # Ligaments and facets: backward Euler, their force includes -(C + dt K) v (see
         # _apply_forces). Muscles: the linearized force-velocity step, their tension T(v)
         # already holds the b v that the implicit damping b accounts for.

@@ -93,3 +93,29 @@ def test_force_velocity_slope_matches_finite_differences():
     assert hill.force_velocity_slope(np.array([-1e-12]))[0] == pytest.approx(5.0)
     assert hill.force_velocity_slope(np.array([1e-12]))[0] == pytest.approx(0.5 / 0.075)
     assert hill.force_velocity_slope(np.array([-1.5]))[0] == 0.0
+
+
+def test_short_range_stiffness_is_a_spring_about_the_neutral_length():
+    """
+    The study's short-range stiffness: none at l_0, slope q F_0 / l_0, held beyond its range.
+
+    Without it (q = 0, de Bruijn's law) the forces are the plain Hill law's.
+    """
+    plain = hill.MuscleSet(pcsa=[2e-4], neutral_length=[0.1])
+    stiff = hill.MuscleSet(pcsa=[2e-4], neutral_length=[0.1], short_range_stiffness=10.0)
+    a, v = np.array([0.5]), np.zeros(1)
+    assert stiff.forces(a, np.array([0.1]), v)[0] == pytest.approx(
+        plain.forces(a, np.array([0.1]), v)[0])
+    slope = 10.0 * 0.5 * plain.isometric_neutral_force()[0] / 0.1
+    dl = 1e-4
+    extra = stiff.forces(a, np.array([0.1 + dl]), v)[0] - plain.forces(
+        a, np.array([0.1 + dl]), v)[0]
+    assert extra[0] == pytest.approx(slope * dl, rel=1e-9)
+    assert stiff.short_range_terms(a, np.array([0.1 + dl]))[1][0] == pytest.approx(slope)
+    beyond = 0.1 + 0.05  # past 2 % of l_opt: the spring's force is held, its slope is 0
+    force, stiffness = stiff.short_range_terms(a, np.array([beyond]))
+    assert force[0] == pytest.approx(slope * hill.SHORT_RANGE * 0.105)
+    assert stiffness[0] == 0.0
+    np.testing.assert_array_equal(plain.short_range_terms(a, np.array([0.12]))[0], [0.0])
+    with pytest.raises(ValueError):
+        hill.MuscleSet(pcsa=[2e-4], neutral_length=[0.1], short_range_stiffness=-1.0)
