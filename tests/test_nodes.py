@@ -24,16 +24,25 @@ QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
                  reliability=ReliabilityPolicy.RELIABLE)
 
 
-def call(probe, srv_type, name, request, timeout=30.0):
-    """Call a service from the probe and return the response (raises on time-out)."""
+def call(probe, srv_type, name, request, timeout=30.0, attempts=1):
+    """
+    Call a service from the probe and return the response (raises on time-out).
+
+    attempts > 1 (idempotent services only): send the request again when no answer came
+    within timeout / attempts. A first call right after discovery can lose its answer (the
+    server has not yet matched the client's reply reader: a CI run saw reset unanswered for
+    30 s).
+    """
     client = probe.node.create_client(srv_type, name)
     assert client.wait_for_service(timeout_sec=timeout), f'{name} not available'
-    future = client.call_async(request)
-    deadline = time.monotonic() + timeout
-    while not future.done() and time.monotonic() < deadline:
-        time.sleep(0.02)
-    assert future.done(), f'{name}: no answer'
-    return future.result()
+    for _ in range(attempts):
+        future = client.call_async(request)
+        deadline = time.monotonic() + timeout / attempts
+        while not future.done() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        if future.done():
+            return future.result()
+    raise AssertionError(f'{name}: no answer in {timeout:g} s ({attempts} requests)')
 
 
 @pytest.fixture
@@ -52,7 +61,8 @@ def test_paused_simulator_steps_deterministically(simulator, probe):
     states = []
     for _ in range(2):
         before = len(probe.received['/neck/joint_states'])
-        assert call(probe, Trigger, '/neck/neck_simulator/reset', Trigger.Request()).success
+        assert call(probe, Trigger, '/neck/neck_simulator/reset', Trigger.Request(),
+                    attempts=6).success
         at_reset = probe.wait_for('/neck/joint_states', before + 1)[-1].header.stamp
         reset_time = at_reset.sec + 1e-9 * at_reset.nanosec
         before = len(probe.received['/neck/joint_states'])
