@@ -227,15 +227,18 @@ class BandedSeparableQP:
         return _cholesky_solve(self._full_factor[0],
                                0.5 * (lower + upper) + self._free_target, lower=0)[0]
 
-    def start_from_better(self, lower, upper, candidates=()):
+    def start_from_better(self, lower, upper, candidates=(), last_residual=None):
         """
         Start the next solve from the best of several multiplier vectors.
 
         The last multipliers, the unbounded ones and `candidates` (e.g. those of similar
-        solved loads): the one whose F(lam) for this band is smallest.
+        solved loads): the one whose F(lam) for this band is smallest. last_residual: F at
+        the last multipliers, if the caller has it already.
         """
-        best, best_merit = self.lam, np.inf
-        for lam in (self.lam, self.unbounded_multipliers(lower, upper), *candidates):
+        if last_residual is None:
+            last_residual = self.residual(self.lam, lower, upper)[0]
+        best, best_merit = self.lam, last_residual @ last_residual
+        for lam in (self.unbounded_multipliers(lower, upper), *candidates):
             f = self.residual(lam, lower, upper)[0]
             if f @ f < best_merit:
                 best, best_merit = lam, f @ f
@@ -495,12 +498,13 @@ class MuscleAllocator:
             with np.errstate(over='ignore', invalid='ignore'):  # absurd loads: overflow = fail
                 if number:
                     self.fast.lam[:] = 0.0
-                elif (np.abs(self.fast.residual(self.fast.lam, lower, upper)[0]).max()
-                      > NEAR_LAST * 0.5 * (upper - lower).max()):
-                    # Not a load like the last (whose multipliers then won in every case
-                    # of the benchmark's sequences): look for a better start.
-                    self.fast.start_from_better(lower, upper, self.memory.nearest(
-                        0.5 * (lower + upper)))
+                else:
+                    last = self.fast.residual(self.fast.lam, lower, upper)[0]
+                    if np.abs(last).max() > NEAR_LAST * 0.5 * (upper - lower).max():
+                        # Not a load like the last (whose multipliers then won in every case
+                        # of the benchmark's sequences): look for a better start.
+                        self.fast.start_from_better(lower, upper, self.memory.nearest(
+                            0.5 * (lower + upper)), last)
                 if stages is None:
                     activation = self.fast.solve(lower, upper)
                 else:

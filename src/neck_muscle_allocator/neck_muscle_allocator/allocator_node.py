@@ -23,7 +23,8 @@ from neck_sim import interface
 from neck_sim.node_support import (LOSSLESS, publish_counts_periodically,
                                    spin_until_shutdown, vector_to_wrench, wrench_to_vector)
 import numpy as np
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 
@@ -74,6 +75,8 @@ class AllocatorNode(Node):
                                                'and after a settings change, so that a load '
                                                'unlike the last starts near its answer (0: '
                                                'none; answers do not depend on it)',
+                                   integer_range=[IntegerRange(from_value=0, to_value=10000,
+                                                               step=1)],
                                    read_only=True))
         self.declare_parameter('load_policy', 'queue', ParameterDescriptor(
             description="'queue': every load solved in order; 'keep_latest': a load that "

@@ -49,18 +49,12 @@ def force_velocity(v_r, params=TABLE2):
     0 below -1 (faster shortening than v_max), hyperbolic in shortening, and rising towards
     CE_ml when lengthening. Continuous at 0 (f_H = 1) and at -1 (f_H = 0).
     """
-    v_r = np.asarray(v_r, dtype=float)
-    shortening = (1.0 + v_r) / (1.0 - v_r / params.ce_sh)
-    lengthening = (1.0 + v_r * params.ce_ml / params.ce_shl) / (1.0 + v_r / params.ce_shl)
-    return np.where(v_r < -1.0, 0.0, np.where(v_r <= 0.0, shortening, lengthening))
+    return force_velocity_and_slope(v_r, params)[0]
 
 
 def force_velocity_slope(v_r, params=TABLE2):
     """Return d f_H / d v_r [-] (>= 0): the muscle's damping per unit of v_max."""
-    v_r = np.asarray(v_r, dtype=float)
-    shortening = (1.0 + 1.0 / params.ce_sh) / np.square(1.0 - v_r / params.ce_sh)
-    lengthening = ((params.ce_ml - 1.0) / params.ce_shl) / np.square(1.0 + v_r / params.ce_shl)
-    return np.where(v_r < -1.0, 0.0, np.where(v_r <= 0.0, shortening, lengthening))
+    return force_velocity_and_slope(v_r, params)[1]
 
 
 def force_velocity_and_slope(v_r, params=TABLE2):

@@ -91,17 +91,12 @@ PRELOAD_MODES = (None, 'shear', 'all')
 
 def compression_stiffness(depth):
     """Return d(compression_force)/d(depth) [N/m] (0 in tension) at `depth` [m] (array)."""
-    k0, k1, d1 = COMPRESSION_INITIAL, COMPRESSION_FINAL, COMPRESSION_RANGE
-    return np.where(depth <= 0.0, 0.0, np.where(depth <= d1, k0 + (k1 - k0) * depth / d1, k1))
+    return compression_force_and_stiffness(depth)[1]
 
 
 def compression_force(depth):
     """Return the disc compressive force [N] (>= 0) at compression `depth` [m] (array)."""
-    depth = np.maximum(depth, 0.0)
-    k0, k1, d1 = COMPRESSION_INITIAL, COMPRESSION_FINAL, COMPRESSION_RANGE
-    inside = k0 * depth + 0.5 * (k1 - k0) * depth ** 2 / d1
-    beyond = k0 * d1 + 0.5 * (k1 - k0) * d1 + k1 * (depth - d1)
-    return np.where(depth <= d1, inside, beyond)
+    return compression_force_and_stiffness(depth)[0]
 
 
 def compression_force_and_stiffness(depth):
@@ -325,15 +320,13 @@ def ligament_stiffness(length, neutral_length, toe_rigidity, rigidity, transitio
 
     Lengths in m, rigidities in N, strains dimensionless (see the module docstring).
     """
-    slack_length = neutral_length * (1.0 + slack_strain)
-    strain = length / slack_length - 1.0
-    tangent = np.where(strain < transition_strain, toe_rigidity, rigidity)
-    return np.where(strain > 0.0, tangent / slack_length, 0.0)
+    return ligament_tension_and_stiffness(length, neutral_length, toe_rigidity, rigidity,
+                                          transition_strain, slack_strain)[1]
 
 
 def facet_stiffness(length, rest_length, gap):
     """Return d(push)/d(shortening) [N/m] (>= 0) of the facet struts."""
-    return FACET_FACTOR * compression_stiffness(rest_length - length - gap)
+    return facet_compression_and_stiffness(length, rest_length, gap)[1]
 
 
 def ligament_tension(length, neutral_length, toe_rigidity, rigidity, transition_strain,
@@ -343,9 +336,8 @@ def ligament_tension(length, neutral_length, toe_rigidity, rigidity, transition_
 
     Bilinear: toe rigidity [N] up to `transition_strain`, `rigidity` [N] beyond.
     """
-    strain = np.maximum(length / (neutral_length * (1.0 + slack_strain)) - 1.0, 0.0)
-    toe = toe_rigidity * np.minimum(strain, transition_strain)
-    return toe + rigidity * np.maximum(strain - transition_strain, 0.0)
+    return ligament_tension_and_stiffness(length, neutral_length, toe_rigidity, rigidity,
+                                          transition_strain, slack_strain)[0]
 
 
 def ligament_tension_and_stiffness(length, neutral_length, toe_rigidity, rigidity,
@@ -368,4 +360,4 @@ def facet_compression_and_stiffness(length, rest_length, gap):
 
 def facet_compression(length, rest_length, gap):
     """Return facet contact forces [N] (>= 0, pushing the strut ends apart)."""
-    return FACET_FACTOR * compression_force(rest_length - length - gap)
+    return facet_compression_and_stiffness(length, rest_length, gap)[0]

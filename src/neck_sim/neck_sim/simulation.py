@@ -141,6 +141,8 @@ class NeckModel:
         self._jac_rowadr = self.model.ten_J_rowadr.copy()
         self.band_order, self.band_groups = tendon_band_groups(
             self._jac_rownnz, self._jac_rowadr, self._jac_col, self.model.nv)
+        self._band_rownnz = self._jac_rownnz[self.band_order]
+        self._band_rowadr = self._jac_rowadr[self.band_order]
         self.muscles = MuscleSet([m.pcsa for m in self.tables.muscles], rest[self.muscle_slice],
                                  short_range_stiffness=self.options.short_range_stiffness)
         self.muscle_mass = np.array([m.mass for m in self.tables.muscles])
@@ -174,15 +176,16 @@ class NeckModel:
         dense[self._jac_row, self._jac_col] = ten_j
         return dense
 
-    def fill_tendon_jacobian(self, ten_j, dense, order=None):
+    def fill_tendon_jacobian(self, ten_j, dense, band_order=False):
         """
         Write MuJoCo's sparse tendon Jacobian values `ten_j` into `dense` (ntendon x nv).
 
-        order: tendon indices, one per row of `dense` (default: MuJoCo's order).
+        band_order: rows in the order of self.band_order instead of MuJoCo's.
         """
-        rownnz, rowadr = self._jac_rownnz, self._jac_rowadr
-        if order is not None:
-            rownnz, rowadr = rownnz[order], rowadr[order]
+        if band_order:
+            rownnz, rowadr = self._band_rownnz, self._band_rowadr
+        else:
+            rownnz, rowadr = self._jac_rownnz, self._jac_rowadr
         mujoco.mju_sparse2dense(dense, ten_j, rownnz, rowadr, self._jac_col)
 
     def tendon_laws(self, activation, length, velocity):
@@ -356,7 +359,7 @@ class NeckSimulation:
         dt = m.opt.timestep
         jacobian = self._jacobian
         order = neck.band_order  # the Jacobian's rows in band order (see the product below)
-        neck.fill_tendon_jacobian(d.ten_J, jacobian, order)
+        neck.fill_tendon_jacobian(d.ten_J, jacobian, band_order=True)
         tension, self.muscle_force, stiffness, muscle_damping = neck.tendon_laws(
             self.activation, d.ten_length, d.ten_velocity)
         muscle = neck.muscle_slice
