@@ -121,6 +121,16 @@ def sequences(static_model_name, count, seed=1):
     return {'protocol': protocol, 'random': random, 'beyond': beyond, 'burst': burst}
 
 
+def wait_until(deadline):
+    """Sleep until time.monotonic() reaches `deadline` [s]."""
+    # Sleeping, not spinning: on two cores a busy-waiting client takes a whole core from the
+    # simulator and the allocator it measures (sleep overshoots by about 0.1 ms here; the
+    # schedule is absolute, so the rate holds).
+    remaining = deadline - time.monotonic()
+    if remaining > 0:
+        time.sleep(remaining)
+
+
 def percentile(values, q):
     """Return the q-th percentile of a list (nan if empty)."""
     import numpy as np
@@ -171,8 +181,7 @@ def main():
             if name == 'burst':
                 start = time.monotonic()
                 for k, load in enumerate(sequence):
-                    while time.monotonic() < start + k / 1000.0:
-                        pass
+                    wait_until(start + k / 1000.0)
                     stamps.append(client.publish(load))
                 client.wait(stamps, 10.0)
             else:
@@ -233,8 +242,7 @@ def overload(args):
             print(f'{rate} loads/s for {args.overload_seconds:g} s ...', file=sys.stderr)
             stamps, start = [], time.monotonic()
             for k in range(count):
-                while time.monotonic() < start + k / rate:
-                    pass
+                wait_until(start + k / rate)
                 stamps.append(client.publish(unit * 50.0 * (1.0 + 0.2 * np.sin(k / 100.0))))
             client.wait(stamps, 10.0)
             statuses = [client.answers[s][2] for s in stamps if s in client.answers]

@@ -4,10 +4,11 @@ The allocator node: desired head loads in, 258 muscle activations out, MVC on re
 Subscribes /neck/desired_head_load (geometry_msgs/WrenchStamped: the load the head applies to
 the environment, T1 axes; frame_id 'head_cog' (at the head COG) or 't1' (at the T1 origin,
 converted), any other frame answered INVALID_INPUT with the reason), publishes
-/neck/muscle_activations (neck_msgs/MuscleActivations), serves /neck/compute_mvc
-(neck_msgs/srv/ComputeMvc). Every load gets an answer: bad loads INVALID_INPUT, loads beyond
-the model's strength INFEASIBLE with the activations of the largest feasible fraction. The
-solving is neck_muscle_allocator.allocator; this node only converts.
+/neck/muscle_activations (neck_msgs/MuscleActivations); its side node <name>_mvc, in the same
+process and namespace, serves /neck/compute_mvc (neck_msgs/srv/ComputeMvc). Every load gets
+an answer: bad loads INVALID_INPUT, loads beyond the model's strength INFEASIBLE with the
+activations of the largest feasible fraction. The solving is neck_muscle_allocator.allocator;
+this node only converts.
 """
 
 import collections
@@ -20,12 +21,12 @@ from neck_msgs.srv import ComputeMvc
 from neck_muscle_allocator import allocator
 from neck_muscle_allocator.static_model import STATIC_MODEL_FILE, StaticModel
 from neck_sim import interface
-from neck_sim.node_support import (LOSSLESS, publish_counts_periodically,
+from neck_sim.node_support import (drain_subscription, LOSSLESS, publish_counts_periodically,
                                    spin_until_shutdown, vector_to_wrench, wrench_to_vector)
 import numpy as np
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+import rclpy
 from rclpy.node import Node
 
 LOAD_POLICIES = ('queue', 'keep_latest')
@@ -92,9 +93,10 @@ class AllocatorNode(Node):
         self.add_on_set_parameters_callback(self._on_parameters)
         self.publisher = self.create_publisher(MuscleActivations, interface.MUSCLE_ACTIVATIONS,
                                                LOSSLESS)
-        # Loads and MVC requests in groups of their own, spun by two threads: a load is never
+        # Loads here, MVC requests on a side node spun by a thread of its own: a load is never
         # queued behind an MVC sweep (which builds its own MuscleAllocator, so the two share
-        # only the read-only static model). Loads stay in order within their group.
+        # only the read-only static model), and each node keeps rclpy's single-threaded
+        # executor (its multi-threaded one costs about 0.5 ms a callback). Loads stay in order.
         self.skipped = 0
         self._waiting = collections.deque()
         self._wake = threading.Condition()
@@ -106,13 +108,19 @@ class AllocatorNode(Node):
             self._worker.start()
         self.load_subscription = self.create_subscription(
             WrenchStamped, interface.DESIRED_HEAD_LOAD,
-            self._receive_load, LOSSLESS, callback_group=MutuallyExclusiveCallbackGroup())
+            self._receive_load, LOSSLESS)
         # Loads lost before they arrived (a sender's history overwrote them unacknowledged):
         # gaps in the DDS publication sequence numbers of the load topic's single publisher.
         self.lost_loads = 0
         self._last_sequence = None
-        self.create_service(ComputeMvc, interface.COMPUTE_MVC, self._on_mvc,
-                            callback_group=MutuallyExclusiveCallbackGroup())
+        # The side node takes this node's namespace (a `__ns` remap moves both) and its name
+        # plus '_mvc'; it ignores the command line's other remaps, which name this node.
+        self.mvc_node = rclpy.create_node(f'{self.get_name()}_mvc',
+                                          namespace=self.get_namespace(),
+                                          context=self.context, use_global_arguments=False)
+        self.mvc_service = self.mvc_node.create_service(ComputeMvc, interface.COMPUTE_MVC,
+                                                        self._on_mvc)
+        self.side_nodes = (self.mvc_node,)
         self.answered = 0
         self.published = {self.publisher.topic_name: 0}
         self.publish_counts = publish_counts_periodically(self, self.published)
@@ -166,7 +174,12 @@ class AllocatorNode(Node):
         self.published[self.publisher.topic_name] = self.answered
 
     def _receive_load(self, msg, info):
-        """Count loads lost on the way (sequence gaps), then queue or take the load."""
+        """Handle this load and the ones already waiting behind it (drain_subscription)."""
+        self._handle_load(msg, info)
+        drain_subscription(self.load_subscription, self._handle_load)
+
+    def _handle_load(self, msg, info):
+        """Count loads lost on the way (sequence gaps), then solve or take the load."""
         self._count_gap(info.get('publication_sequence_number'))
         if self.load_policy == 'queue':
             self._on_load(msg)
@@ -288,4 +301,4 @@ class AllocatorNode(Node):
 def main(args=None):
     """Run the allocator node until SIGINT/SIGTERM."""
     return spin_until_shutdown(AllocatorNode, args=args, on_exit=AllocatorNode.report,
-                               threads=2, name=AllocatorNode.DEFAULT_NAME)
+                               name=AllocatorNode.DEFAULT_NAME)

@@ -7,6 +7,7 @@ The Jazzy main() idiom, and the message conversions: wrenches as [fx, fy, fz, mx
 
 import signal
 import sys
+import threading
 import time
 
 from builtin_interfaces.msg import Time
@@ -16,8 +17,8 @@ from neck_sim import interface
 import numpy as np
 import rclpy
 from rclpy.duration import Duration
-from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor,
-                             SingleThreadedExecutor)
+from rclpy.exceptions import InvalidHandle
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
@@ -188,23 +189,84 @@ def wait_for_acknowledgements(node, timeout_s=ACK_TIMEOUT_S):
     return unacknowledged
 
 
-def spin_until_shutdown(node_factory, args=None, on_exit=None, threads=1, name=None):
+DRAIN_LIMIT = 100  # messages one subscription callback takes from its queue at most
+
+
+def drain_subscription(subscription, handle, limit=DRAIN_LIMIT):
+    """
+    Pass the messages already waiting in `subscription`'s queue to handle(msg, info).
+
+    Called from the subscription's own callback: rclpy's executor wraps every message in a
+    task and rebuilds its wait set for it (about 0.2 ms a message), so a burst of messages
+    is taken here in one go instead, in order, at most `limit` (then the executor's turn
+    again: timers and services are not starved). Returns how many were taken.
+    """
+    taken = 0
+    while taken < limit:
+        try:
+            with subscription.handle:
+                message_info = subscription.handle.take_message(subscription.msg_type,
+                                                                subscription.raw)
+        except InvalidHandle:  # destroyed while draining (shutdown)
+            break
+        if message_info is None:
+            break
+        handle(*message_info)
+        taken += 1
+    return taken
+
+
+class SideSpinner:
+    """
+    A node of the process spun by its own SingleThreadedExecutor in a thread of its own.
+
+    rclpy's MultiThreadedExecutor costs about 0.5 ms a callback (a relay node passing a
+    258-entry message managed 1684 callbacks/s with it, 3827/s with the single-threaded one),
+    so a node whose slow requests must not block its fast ones (the allocator's MVC service
+    beside its loads) gives the slow ones to a side node in a thread of their own instead.
+    """
+
+    def __init__(self, node, stop):
+        """Start spinning `node` until `stop` (the flag list of init_with_stop_flag) is set."""
+        self.node = node
+        self._stop = stop
+        self._executor = SingleThreadedExecutor(context=node.context)
+        self._executor.add_node(node)
+        self._thread = threading.Thread(target=self._spin, daemon=True,
+                                        name=f'spin {node.get_name()}')
+        self._thread.start()
+
+    def _spin(self):
+        try:
+            while not self._stop and self.node.context.ok():
+                self._executor.spin_once(timeout_sec=0.05)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+
+    def join(self, timeout):
+        """Wait at most `timeout` [s] for the callback still running; return True if done."""
+        self._thread.join(timeout)
+        return not self._thread.is_alive()
+
+
+def spin_until_shutdown(node_factory, args=None, on_exit=None, name=None):
     """
     Create the node, spin until SIGINT/SIGTERM, flush its publishers, then shut down.
 
     The signals only set a flag, so that after spinning the context is still valid and every
     reliable publisher can wait until its subscribers (the bag recorder) have acknowledged
     all it sent: a message published just before the stop is not lost with the process.
-    node_factory: callable returning a Node; on_exit: optional callable(node) run after
-    spinning (for final reports); threads: more than 1 spins a MultiThreadedExecutor, so that
-    callbacks of different callback groups run side by side (the allocator's MVC service
-    beside its loads); on a stop it waits at most STOP_WAIT_S for callbacks still running.
-    name: the node's default name; given, a node of that (remapped) name already running
-    makes this one refuse to start: EXIT_DUPLICATE (2), nothing created or published.
-    Returns 0 so console scripts exit cleanly.
+    node_factory: callable returning a Node; its attribute `side_nodes` (optional) lists
+    further nodes of the process, each spun in a thread of its own (SideSpinner), so that
+    their callbacks run beside the main node's; on a stop the side nodes' callbacks still
+    running get at most STOP_WAIT_S. on_exit: optional callable(node) run after spinning (for
+    final reports). name: the node's default name; given, a node of that (remapped) name
+    already running makes this one refuse to start: EXIT_DUPLICATE (2), nothing created or
+    published. Returns 0 so console scripts exit cleanly.
     """
     stop = init_with_stop_flag(args)
     node = None
+    side = []
     try:
         if name is not None:
             try:
@@ -213,13 +275,14 @@ def spin_until_shutdown(node_factory, args=None, on_exit=None, threads=1, name=N
                 print(f'[FATAL] {error}', file=sys.stderr, flush=True)
                 return EXIT_DUPLICATE
         node = node_factory()
-        executor = (MultiThreadedExecutor(num_threads=threads) if threads > 1
-                    else SingleThreadedExecutor())
+        executor = SingleThreadedExecutor()
         executor.add_node(node)
+        side = [SideSpinner(other, stop) for other in getattr(node, 'side_nodes', ())]
         while not stop and rclpy.ok():
             executor.spin_once(timeout_sec=0.05)
-        if threads > 1:
-            executor.shutdown(timeout_sec=STOP_WAIT_S)
+        deadline = time.monotonic() + STOP_WAIT_S
+        for spinner in side:
+            spinner.join(max(0.0, deadline - time.monotonic()))
         if hasattr(node, 'publish_counts'):
             node.publish_counts()  # the final bookkeeping, before the acknowledgement wait
         wait_for_acknowledgements(node)
@@ -229,6 +292,8 @@ def spin_until_shutdown(node_factory, args=None, on_exit=None, threads=1, name=N
         if node is not None:
             if on_exit is not None:
                 on_exit(node)
+            for other in getattr(node, 'side_nodes', ()):
+                other.destroy_node()
             node.destroy_node()
         rclpy.try_shutdown()
     return 0

@@ -20,8 +20,9 @@ from neck_msgs.msg import MuscleActivations
 from neck_msgs.srv import StepSimulation
 from neck_sim import interface
 from neck_sim.checks import complete_activation_vector, InputError
-from neck_sim.node_support import (LOSSLESS, publish_counts_periodically, spin_until_shutdown,
-                                   to_time, UNUSABLE, USABLE, vector_to_wrench)
+from neck_sim.node_support import (drain_subscription, LOSSLESS, publish_counts_periodically,
+                                   spin_until_shutdown, to_time, UNUSABLE, USABLE,
+                                   vector_to_wrench)
 from neck_sim.simulation import ModelOptions, NeckModel, NeckSimulation, SimulationError
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
@@ -35,6 +36,8 @@ MODES = ('isometric', 'free')
 # One ~/step call blocks the node while it steps (about 1 ms of wall time per step): at
 # most this many steps per call keeps every other service answered within a few seconds.
 MAX_STEPS_PER_REQUEST = 2000
+MIN_TIMER_PERIOD_S = 0.001  # [s] the loop's shortest wake-up period
+MAX_BLOCKS_PER_TICK = 5  # publication blocks stepped in one wake-up at most (catching up)
 # Activations of these statuses carry no usable pattern: keep the previous activations.
 
 
@@ -91,8 +94,9 @@ class SimNode(Node):
         self.published = {p.topic_name: 0 for p in (self.joint_pub, self.wrench_pub,
                                                     self.clock_pub, self.event_pub)}
         self.publish_counts = publish_counts_periodically(self, self.published)
-        self.create_subscription(MuscleActivations, interface.MUSCLE_ACTIVATIONS,
-                                 self._on_activations, LOSSLESS)
+        self.activation_subscription = self.create_subscription(
+            MuscleActivations, interface.MUSCLE_ACTIVATIONS, self._receive_activations,
+            LOSSLESS)
         self.create_service(Trigger, interface.SIM_PAUSE, self._on_pause)
         self.create_service(Trigger, interface.SIM_RESUME, self._on_resume)
         self.create_service(Trigger, interface.SIM_RESET, self._on_reset)
@@ -101,7 +105,8 @@ class SimNode(Node):
         self._rtf = float(self.get_parameter('real_time_factor').value)
         self._wall_start, self._sim_start = time.monotonic(), self.sim.time
         self._last_report = time.monotonic()
-        self.timer = self.create_timer(0.001, self._tick)
+        self.timer = None
+        self._start_timer()
         if not self.paused:
             self._publish()
         self.get_logger().info(
@@ -122,6 +127,7 @@ class SimNode(Node):
                                                reason='real_time_factor must be a float >= 0')
                 self._rtf = parameter.value
                 self._wall_start, self._sim_start = time.monotonic(), self.sim.time
+                self._start_timer()
             elif parameter.name == 'mode':
                 try:
                     self.mode = self._checked_mode(parameter.value)
@@ -138,6 +144,13 @@ class SimNode(Node):
             self.get_logger().info(text)
         self.event_pub.publish(String(data=f't={self.clock_time:.4f} {text}'))
         self.published[self.event_pub.topic_name] += 1
+
+    def _receive_activations(self, msg):
+        # Each waiting message in turn, with no step between them: every one is checked and
+        # counted, the last usable one is what the next step applies.
+        self._on_activations(msg)
+        drain_subscription(self.activation_subscription,
+                           lambda waiting, _info: self._on_activations(waiting))
 
     def _on_activations(self, msg):
         if msg.status in UNUSABLE:
@@ -177,15 +190,33 @@ class SimNode(Node):
             self.sim.activation = activation * 0.0
             self._reset(f'{error}; activations set to zero')
 
+    def _start_timer(self):
+        """(Re)start the loop's timer: one wake-up per publication block of wall time."""
+        # Each wake-up costs the executor a wait-set rebuild (about 0.4 ms in rclpy): at one
+        # per 1 ms step that was almost half a core on top of the physics. Waking once per
+        # block (10 steps at the defaults) and stepping every block that is due keeps the
+        # pacing and the publication rate. As fast as possible (factor 0), or blocks shorter
+        # than 1 ms of wall time, wake every 1 ms.
+        block = self.steps_per_publish * self.sim.model.opt.timestep
+        period = block / self._rtf if self._rtf > 0.0 else 0.0
+        if self.timer is not None:
+            self.destroy_timer(self.timer)
+        self.timer = self.create_timer(max(period, MIN_TIMER_PERIOD_S), self._tick)
+
     def _tick(self):
         if self.paused:
             return
+        blocks = 1
         if self._rtf > 0.0:
+            # Every block whose middle is due (so the physics leads the wall clock by at most
+            # half a block), at most MAX_BLOCKS_PER_TICK: a slow machine falls behind instead
+            # of never answering its services.
+            block = self.steps_per_publish * self.sim.model.opt.timestep
             due = self._sim_start + (time.monotonic() - self._wall_start) * self._rtf
-            if self.sim.time + self.steps_per_publish * self.sim.model.opt.timestep > due:
-                return
-        self._advance(self.steps_per_publish)
-        self._publish()
+            blocks = min(int((due - self.sim.time) / block + 0.5), MAX_BLOCKS_PER_TICK)
+        for _ in range(blocks):
+            self._advance(self.steps_per_publish)
+            self._publish()
         now = time.monotonic()
         if now - self._last_report > 10.0:
             achieved = (self.sim.time - self._sim_start) / max(now - self._wall_start, 1e-9)
