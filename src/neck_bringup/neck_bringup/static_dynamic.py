@@ -54,10 +54,13 @@ def run_protocol(protocol, static_model, variant=None, progress=print, fixture='
     |M_des| per equilibrium row, the paper's 1 % by default); traces: {label: (times [s],
     loads (n, 6))} over each whole hold.
     """
-    from neck_muscle_allocator.allocator import MuscleAllocator
+    from neck_muscle_allocator.allocator import DEFAULT_WARM_UP_LOADS, MuscleAllocator
     from neck_sim.simulation import ModelOptions, NeckModel, NeckSimulation
     from neck_sim.stability import held_relaxation, held_stability
     allocator = MuscleAllocator(static_model, variant or protocol.variant, tolerance=tolerance)
+    # Warmed up as the allocator node's (its default warm_up_loads): the strength envelope
+    # then knows the protocol's MVC steps are at the limit, as the node does.
+    allocator.warm_up(DEFAULT_WARM_UP_LOADS)
     # The MVC of each direction from an allocator of its own, as the allocator node's MVC
     # service has: at a load on the strength limit the QP's answer depends on the solver's
     # warm start, so the load allocator must see the graph's sequence of loads only.

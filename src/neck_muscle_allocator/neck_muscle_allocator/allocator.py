@@ -30,6 +30,7 @@ reference in the tests and benchmarks.
 """
 
 import dataclasses
+import threading
 import time
 import warnings
 
@@ -72,6 +73,10 @@ CONTINUATION = (0.5, 1.0)
 # nearest are tried as starts. Random loads within strength (the atlas model, 1200 loads of
 # three seeds): p99 5.6-7.6 ms without it, 2.5-3.3 ms with it (benchmarks/allocator_speed.py).
 MEMORY_CAPACITY = 2000
+# Exact strength limits remembered by load direction (StrengthEnvelope), and how close two
+# unit directions must be (1 - cosine) to share one: the same direction up to rounding.
+ENVELOPE_CAPACITY = 2000
+SAME_DIRECTION = 1e-12
 # A load whose F at the last multipliers is within this many band half-widths counts as
 # like the last one: it starts there without looking for another start.
 NEAR_LAST = 2.0
@@ -332,6 +337,55 @@ class SolutionMemory:
         return list(self.multipliers[closest])
 
 
+class StrengthEnvelope:
+    """
+    The exact strength limits found so far (the strength LP's), by load direction.
+
+    For a load in a direction whose limit is known, the allocator knows before any solve
+    whether the load is inside, at or beyond the strength: at or beyond it, the fast path
+    (which cannot settle a load beyond the strength, and at the limit settled some and not
+    others) and the LP itself are skipped; the LP is deterministic, so the remembered limit
+    and vertex are the ones it would give. A ring of `capacity` entries; thread-safe (the
+    allocator node adds the limits its MVC service finds).
+    """
+
+    def __init__(self, capacity=ENVELOPE_CAPACITY):
+        """Hold up to `capacity` (unit direction, limit, vertex) entries."""
+        self.units = np.zeros((capacity, 6))
+        self.limits = np.zeros(capacity)
+        self.vertices = [None] * capacity
+        self.count = 0
+        self._next = 0
+        self._lock = threading.Lock()
+
+    def add(self, unit, limit, vertex):
+        """Remember `limit` [magnitude of the unit load] and the LP's activations there."""
+        with self._lock:
+            self.units[self._next] = unit
+            self.limits[self._next] = limit
+            self.vertices[self._next] = np.array(vertex, dtype=float)
+            self._next = (self._next + 1) % len(self.limits)
+            self.count = min(self.count + 1, len(self.limits))
+
+    def find(self, unit):
+        """Return (limit, vertex) of `unit`'s direction (a unit 6-vector), or None."""
+        with self._lock:
+            if not self.count:
+                return None
+            cosine = self.units[:self.count] @ unit
+            best = int(np.argmax(cosine))
+            if cosine[best] < 1.0 - SAME_DIRECTION:
+                return None
+            return float(self.limits[best]), self.vertices[best]
+
+    def entries(self):
+        """Return the remembered (unit, limit, vertex) entries, oldest first."""
+        with self._lock:
+            order = [(self._next + k) % len(self.limits) for k in range(len(self.limits))]
+            return [(self.units[k].copy(), float(self.limits[k]), self.vertices[k])
+                    for k in order if self.vertices[k] is not None]
+
+
 class MuscleAllocator:
     """Load sharing for one static model, variant, tolerance and set of caps."""
 
@@ -396,6 +450,7 @@ class MuscleAllocator:
         self.row_reach = (np.minimum(self.matrix, 0.0) @ self.upper,
                           np.maximum(self.matrix, 0.0) @ self.upper)
         self.memory = SolutionMemory(m)
+        self.envelope = StrengthEnvelope()
         # The active-set solver daqp, set up once, for what the fast path does not settle:
         # 2-6 ms on those random loads, where proxsuite took 30-50 ms.
         self.active_set = daqp.Model()
@@ -409,11 +464,24 @@ class MuscleAllocator:
         """
         Solve `count` random loads within the strength, to fill the memory of solved loads.
 
+        First (count > 0) every named MVC direction: its exact strength into the strength
+        envelope (a protocol's MVC step is then known to be at the limit before it is
+        solved), its MVC and 50 % MVC loads solved.
+
         Directions with normal components of 100 N (horizontal force), 30 N (vertical) and
         3 N m (moments), each at a uniform 5-95 % of its exact strength. Later answers do
         not depend on it (the QP's optimum is unique), only their time. Returns the number
         of loads the fast path solved. About 5 ms a load (the strength LP and the QP).
         """
+        if count > 0:
+            # The protocol's directions: their limits into the envelope, their MVC and 50 %
+            # MVC answers into the memory.
+            for name in MVC_DIRECTIONS:
+                unit = self.unit_direction(name)
+                limit = self.max_scale(unit)
+                if limit:
+                    for fraction in (1.0, 0.5):
+                        self.allocate(*np.split(unit * limit * fraction, 2))
         rng = np.random.default_rng(seed)
         solved = 0
         for _ in range(int(count)):
@@ -590,8 +658,10 @@ class MuscleAllocator:
         activation = np.clip(x, 0.0, self.upper)
         solved = self.residual(activation, load) <= self.band_width(load) + 10 * SOLVER_TOLERANCE
         if solved:
-            # daqp's row multipliers are -lam, as proxsuite's: seed the fast path with them.
+            # daqp's row multipliers are -lam, as proxsuite's: seed the fast path with them,
+            # and remember them (the same load again starts at its answer).
             self.fast.lam = -np.asarray(info['lam'][n:], dtype=float)
+            self.memory.add(0.5 * (lower + upper), self.fast.lam)
         return activation, solved
 
     def _solve_interior_point(self, lower, upper, load):
@@ -644,9 +714,19 @@ class MuscleAllocator:
             # The fast path settles almost every feasible load. When it does not, the strength
             # LP decides before any generic QP solver is tried: those spend seconds (minutes
             # for 1e6 N) proving infeasibility.
-            activation, solved = self._solve_fast(load)
+            known = self.known_limit(load)
+            if known is not None and known[0] <= 1.0 + LIMIT_MARGIN:
+                # At or beyond a known limit: answered just inside the limit, below, as the
+                # strength LP would have decided after the fast path failed. (At exactly the
+                # limit the fast path settled a few directions and failed on most, depending
+                # on where it started; answered the same way every time instead.)
+                activation, solved = None, False
+            else:
+                activation, solved = self._solve_fast(load)
             if not solved:
-                at_limit = self.limit_solution(load, upper_bound=1.0 + LIMIT_MARGIN)
+                at_limit = known or self.limit_solution(load, upper_bound=1.0 + LIMIT_MARGIN)
+                if at_limit is not None and at_limit[0] > 1.0 + LIMIT_MARGIN:
+                    at_limit = (1.0 + LIMIT_MARGIN, at_limit[1])  # as the bounded LP gives
                 limit = None if at_limit is None else at_limit[0]
                 if limit is not None and limit >= 1.0 + LIMIT_MARGIN - 1e-9:
                     # Clearly inside the strength envelope: a hard case for the fast path.
@@ -676,17 +756,15 @@ class MuscleAllocator:
                            'that')
             if at_limit is not None:
                 # At or beyond the limit the feasible set at MVC_FRACTION of it is nearly a
-                # point: cold, the generic solvers took 20-300 ms (or failed) there. At the
-                # limit (an MVC step, whose activation pattern matters) proxsuite
-                # warm-started from the strength LP's vertex settles it in 13-20 ms with the
-                # same cost. Beyond it the answer must come at once: the fast path only.
-                # The vertex itself (feasible, not cost-optimal) is the answer of last resort.
+                # point: cold, the generic solvers took 20-300 ms (or failed) there. The fast
+                # path's one attempt, daqp, then proxsuite warm-started from the strength LP's
+                # vertex settle it (_solve_near_limit), beyond the limit as at it: with the
+                # fast path alone, whether a load beyond the limit got the optimum or the
+                # vertex depended on the loads before it. The vertex itself (feasible, not
+                # cost-optimal) is the answer of last resort.
                 fraction = min(scale, 1.0) * MVC_FRACTION
-                if status == STATUS_INFEASIBLE:
-                    activation, solved = self._solve_fast(load * fraction, thorough=False)
-                else:
-                    activation, solved = self._solve_near_limit(load * fraction,
-                                                                at_limit[1] * MVC_FRACTION)
+                activation, solved = self._solve_near_limit(load * fraction,
+                                                            at_limit[1] * MVC_FRACTION)
                 if solved:
                     scale = fraction
                 else:
@@ -705,6 +783,19 @@ class MuscleAllocator:
         return Allocation(status, activation, activation * self.model.max_force, load, scale,
                           self.cost(activation), self.residual(activation, load_used),
                           self.band_width(load_used), time.perf_counter() - start, message)
+
+    def known_limit(self, load):
+        """
+        Return (largest feasible scale, the LP's activations there) of `load`, or None.
+
+        None unless the strength envelope holds the load's direction (also for a zero or
+        non-finite load).
+        """
+        magnitude = safe_norm(load)
+        if not (0.0 < magnitude < np.inf):
+            return None
+        found = self.envelope.find(load / magnitude)
+        return None if found is None else (found[0] / magnitude, found[1])
 
     def max_scale(self, load, upper_bound=None):
         """
@@ -753,7 +844,10 @@ class MuscleAllocator:
             return None
         # The LP's activations: a vertex of the feasible set at the limit, clipped onto the
         # bounds against HiGHS's last-digit excursions.
-        return float(result.x[-1]) / magnitude, np.clip(result.x[:-1], 0.0, self.upper)
+        vertex = np.clip(result.x[:-1], 0.0, self.upper)
+        if upper_bound is None or result.x[-1] < upper_bound * (1.0 - 1e-9):
+            self.envelope.add(load, float(result.x[-1]), vertex)  # the limit, not the bound
+        return float(result.x[-1]) / magnitude, vertex
 
     def _feasibility_lp(self, load):
         """Return HiGHS's result for 'some activations balance `load` within the band'."""

@@ -282,6 +282,14 @@ class AllocatorNode(Node):
                 self.model, overrides['variant'], self.solver.tolerance, caps)
             direction = solver.unit_direction(wrench_to_vector(request.direction))
             limit, at_limit = solver.mvc(direction, request.method or 'exact')
+            loads_solver = self.solver
+            if (solver.variant == loads_solver.variant
+                    and solver.tolerance == loads_solver.tolerance
+                    and np.array_equal(solver.upper, loads_solver.upper)):
+                # The same problem as the loads': a load at this MVC is then known to be at
+                # the limit before it is solved (StrengthEnvelope; thread-safe).
+                for entry in solver.envelope.entries():
+                    loads_solver.envelope.add(*entry)
         except allocator.AllocatorInputError as error:
             response.success = False
             response.message = str(error)

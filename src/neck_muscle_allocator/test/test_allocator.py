@@ -138,6 +138,55 @@ def test_answers_do_not_depend_on_the_memory(model):
         assert a.cost == pytest.approx(b.cost, rel=1e-6)
 
 
+def test_known_limits_answer_as_the_strength_lp_decides(model):
+    """
+    A load at or beyond a limit the strength envelope holds gets the LP's answer at once.
+
+    Beyond it: the status, scale and activations of an allocator that has to find the limit
+    itself. At it (a protocol's MVC step, after the warm-up): the answer for MVC_FRACTION of
+    the load, which a fresh allocator gives for that load, every time.
+    """
+    known = MuscleAllocator(model, 'full')
+    known.warm_up(5)
+    rng = np.random.default_rng(5)
+    for _ in range(4):
+        direction = rng.normal(size=6) * np.array([100, 100, 30, 3, 3, 3])
+        limit = known.max_scale(direction)
+        assert known.known_limit(direction)[0] == pytest.approx(limit, rel=1e-12)
+        for factor in (1.5, 1e6):
+            load = direction * limit * factor
+            a = known.allocate(load[:3], load[3:])
+            b = MuscleAllocator(model, 'full').allocate(load[:3], load[3:])
+            assert a.status == b.status == allocator.STATUS_INFEASIBLE
+            assert a.feasible_scale == pytest.approx(b.feasible_scale, rel=1e-9)
+            assert np.abs(a.activation - b.activation).max() < 1e-4
+    for name in ('flexion', 'lateral_left', 'axial_rotation_right'):
+        unit = known.unit_direction(name)
+        load = unit * known.max_scale(unit)
+        answers = [known.allocate(load[:3], load[3:]) for _ in range(2)]
+        inside = MuscleAllocator(model, 'full').allocate(*np.split(
+            load * allocator.MVC_FRACTION, 2))
+        for answer in answers:
+            assert answer.status == allocator.STATUS_OK
+            assert answer.feasible_scale == allocator.MVC_FRACTION
+            assert 'strength limit' in answer.message
+            assert np.abs(answer.activation - inside.activation).max() < 1e-4
+
+
+def test_strength_envelope_matches_one_direction_only():
+    """Only the same direction (to rounding) shares a limit; the ring keeps the newest."""
+    envelope = allocator.StrengthEnvelope(capacity=3)
+    assert envelope.find(np.eye(6)[0]) is None
+    envelope.add(np.eye(6)[0], 150.0, np.ones(4))
+    assert envelope.find(np.eye(6)[0])[0] == 150.0
+    tilted = np.array([1.0, 2e-6, 0, 0, 0, 0]) / np.linalg.norm([1.0, 2e-6])
+    assert envelope.find(tilted) is None  # 1 - cos = 2e-12
+    for k in range(1, 4):
+        envelope.add(np.eye(6)[k], 10.0 * k, np.zeros(4))
+    assert envelope.find(np.eye(6)[0]) is None  # the oldest, replaced
+    assert [limit for _, limit, _ in envelope.entries()] == [10.0, 20.0, 30.0]
+
+
 def test_active_set_fallback_gives_the_optimum(model, monkeypatch):
     """
     When the fast path gives up, daqp answers with the same optimum and multipliers.
