@@ -54,6 +54,10 @@ def activation_vector(names, activations, known_names, forces=None):
     if out_of_range.size:
         i = out_of_range[0]
         raise InputError(f'activation of {names[i]!r} is {acts[i]:g}, outside [0, 1]')
+    if names == list(known_names):
+        # The model's own order, as the allocator sends it (one list comparison instead of
+        # a lookup per segment, on every message).
+        return acts.copy()
     index = {name: i for i, name in enumerate(known_names)}
     order = np.empty(count, dtype=int)
     seen = set()
