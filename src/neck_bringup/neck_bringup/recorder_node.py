@@ -19,6 +19,7 @@ prints the per-topic counts as one line `recorder: recorded {...}` for tests and
 import collections
 import json
 import shutil
+import sys
 import time
 
 from builtin_interfaces.msg import Time
@@ -26,7 +27,8 @@ from neck_bringup.bag_tools import BagError, BagWriter, FLUSH_PERIOD_S, offered_
 from neck_bringup.ros2cli import interface_class
 from neck_msgs.msg import RecorderStatus
 from neck_sim import interface
-from neck_sim.node_support import (DuplicateNodeError, EXIT_DUPLICATE, init_with_stop_flag,
+from neck_sim.node_support import (DuplicateNodeError, exit_code_of, EXIT_DUPLICATE,
+                                   exit_if_teardown_hangs, init_with_stop_flag,
                                    refuse_duplicate_name)
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 import rclpy
@@ -281,6 +283,7 @@ def run_recording_node(node_class, args=None):
                 pass  # already reported; the durable part and its metadata stay
         raise SystemExit(1)
     finally:
+        exit_if_teardown_hangs(exit_code_of(sys.exc_info()[1]))
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

@@ -5,6 +5,7 @@ The Jazzy main() idiom, and the message conversions: wrenches as [fx, fy, fz, mx
 (N, N m) and simulated time as builtin_interfaces/Time.
 """
 
+import os
 import signal
 import sys
 import threading
@@ -249,6 +250,35 @@ class SideSpinner:
         return not self._thread.is_alive()
 
 
+# [s] how long a node's teardown (destroy_node, rclpy shutdown) may take once its work is done
+TEARDOWN_LIMIT_S = 3.0
+
+
+def exit_code_of(error):
+    """Return the exit code a process ending with `error` (None: normally) should have."""
+    if error is None:
+        return 0
+    if isinstance(error, SystemExit):
+        return error.code if isinstance(error.code, int) else (0 if error.code is None else 1)
+    return 1
+
+
+def exit_if_teardown_hangs(code, limit=TEARDOWN_LIMIT_S):
+    """
+    End the process with `code` if the teardown that follows takes longer than `limit` [s].
+
+    Called when a node's work is done (bag closed, reports printed): a CI run once saw a
+    process hang in the DDS teardown after that, ignoring SIGINT and SIGTERM (which only set
+    the stop flag) until the runner killed it, and the run counted as failed.
+    """
+    def watchdog():
+        time.sleep(limit)
+        print(f'[teardown] rclpy/DDS teardown took over {limit:g} s: exiting with {code}',
+              file=sys.stderr, flush=True)
+        os._exit(code)
+    threading.Thread(target=watchdog, daemon=True, name='teardown watchdog').start()
+
+
 def spin_until_shutdown(node_factory, args=None, on_exit=None, name=None):
     """
     Create the node, spin until SIGINT/SIGTERM, flush its publishers, then shut down.
@@ -292,6 +322,8 @@ def spin_until_shutdown(node_factory, args=None, on_exit=None, name=None):
         if node is not None:
             if on_exit is not None:
                 on_exit(node)
+        exit_if_teardown_hangs(exit_code_of(sys.exc_info()[1]))
+        if node is not None:
             for other in getattr(node, 'side_nodes', ()):
                 other.destroy_node()
             node.destroy_node()
