@@ -17,7 +17,9 @@ answers (solve_time). Sequences:
     comes within 10 s.
 
 Printed per sequence: loads, answered, skipped (load_policy keep_latest), round-trip median /
-p99 / max and solve median / p99 [ms] of the solved ones; last, `p99 round trip: X ms (all
+p99 / max and solve median / p99 [ms] of the solved ones, and the cores the simulator, the
+allocator and this client used meanwhile (CPU s per wall s, from /proc: on two cores a sum
+near 2 means the round trip waits for a core); last, `p99 round trip: X ms (all
 sequences)`.
 
 With --overload it runs the overload table instead, with a recorder taking the loads and
@@ -33,6 +35,7 @@ Usage:
 """
 
 import argparse
+import os
 import pathlib
 import sys
 import threading
@@ -121,6 +124,51 @@ def sequences(static_model_name, count, seed=1):
     return {'protocol': protocol, 'random': random, 'beyond': beyond, 'burst': burst}
 
 
+def tree_cpu_seconds(root):
+    """Return the CPU seconds [s] the live process `root` and its descendants used so far."""
+    tick = os.sysconf('SC_CLK_TCK')
+    parent, used = {}, {}
+    for entry in os.listdir('/proc'):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f'/proc/{entry}/stat') as stat:
+                fields = stat.read().rsplit(')', 1)[1].split()
+        except OSError:
+            continue  # exited meanwhile
+        parent[int(entry)] = int(fields[1])
+        used[int(entry)] = (int(fields[11]) + int(fields[12])) / tick
+    total = 0.0
+    for pid, seconds in used.items():
+        ancestor = pid
+        while ancestor not in (root, 0, 1) and ancestor in parent:
+            ancestor = parent[ancestor]
+        if ancestor == root:
+            total += seconds
+    return total
+
+
+class CpuMeter:
+    """Cores used [CPU s per wall s] by the simulator, the allocator and this client."""
+
+    def __init__(self, processes):
+        """Measure the process trees of `processes` (ManagedProcess) and this process."""
+        self.roots = [process.process.pid for process in processes]
+        self.start()
+
+    def _now(self):
+        return [tree_cpu_seconds(root) for root in self.roots] + [time.process_time()]
+
+    def start(self):
+        """Start a new interval."""
+        self._wall, self._cpu = time.monotonic(), self._now()
+
+    def cores(self):
+        """Return the cores each used since start(): [simulator, allocator, client]."""
+        wall = max(time.monotonic() - self._wall, 1e-9)
+        return [(b - a) / wall for a, b in zip(self._cpu, self._now())]
+
+
 def wait_until(deadline):
     """Sleep until time.monotonic() reaches `deadline` [s]."""
     # Sleeping, not spinning: on two cores a busy-waiting client takes a whole core from the
@@ -173,11 +221,13 @@ def main():
         client.probe.wait_for_subscribers(client.publisher)
         client.wait([client.publish([1.0, 0, 0, 0, 0, 0])], 10.0)  # first answer: warm-up
         print(f'{"sequence":10s} {"loads":>6s} {"answered":>8s} {"skipped":>7s} {"rtt med":>8s} '
-              f'{"rtt p99":>8s} {"rtt max":>8s} {"solve med":>9s} {"solve p99":>9s}  (ms)',
-              flush=True)
+              f'{"rtt p99":>8s} {"rtt max":>8s} {"solve med":>9s} {"solve p99":>9s}  (ms)   '
+              'cores: sim alloc client', flush=True)
         everything = []
+        meter = CpuMeter(processes)
         for name, sequence in loads.items():
             stamps = []
+            meter.start()
             if name == 'burst':
                 start = time.monotonic()
                 for k, load in enumerate(sequence):
@@ -197,7 +247,8 @@ def main():
             print(f'{name:10s} {len(stamps):6d} {len(answered):8d} '
                   f'{len(answered) - len(solved):7d} {percentile(trips, 50):8.2f} '
                   f'{percentile(trips, 99):8.2f} {max(trips, default=float("nan")):8.2f} '
-                  f'{percentile(solves, 50):9.2f} {percentile(solves, 99):9.2f}', flush=True)
+                  f'{percentile(solves, 50):9.2f} {percentile(solves, 99):9.2f}         '
+                  + ' '.join(f'{c:5.2f}' for c in meter.cores()), flush=True)
         print(f'p99 round trip: {percentile(everything, 99):.2f} ms (all sequences)')
         return 0
     finally:
