@@ -255,14 +255,24 @@ def _plots(results, traces, out):
     plt.close(fig)
 
 
+def default_report_folder(static_model_name, fixture):
+    """Return the shipped report folder of a static model and fixture (one per pair)."""
+    name = 'static_dynamic' + ('_vertical_free' if fixture == 'vertical_free' else '')
+    name += '_atlas' if static_model_name == 'atlas' else ''
+    return REPO / 'docs' / 'verification' / name
+
+
 def main(argv=None):
     """Run the protocol in process and write the report."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--protocol', default=str(REPO / 'config/protocols/paper.yaml'))
     parser.add_argument('--static-model', default='paper', choices=['paper', 'atlas'])
     parser.add_argument('--fixture', default='rigid', choices=['rigid', 'vertical_free'])
-    parser.add_argument('--out', default=str(REPO / 'docs/verification/static_dynamic'))
+    parser.add_argument('--out', help='report folder (default: the shipped one of this static '
+                        'model and fixture, docs/verification/static_dynamic[_vertical_free]'
+                        '[_atlas])')
     args = parser.parse_args(argv)
+    args.out = args.out or str(default_report_folder(args.static_model, args.fixture))
     from neck_muscle_allocator.static_model import (STATIC_MODEL_FILES, StaticModel,
                                                     StaticModelError)
     try:

@@ -1,6 +1,7 @@
 """The in-process static-vs-dynamic verification (neck_bringup.static_dynamic)."""
 
 import csv
+import re
 
 from neck_bringup import static_dynamic, validation
 from neck_bringup.experiment import Protocol, Step
@@ -90,3 +91,13 @@ def test_design_tradeoff_row_and_table(tmp_path):
     assert '| paper | vertical_free | 0.1 % | Table 1 |' in text
     assert text.count('| yes |') == int(row['mvc_in_range'])
     assert (tmp_path / 'tradeoff.csv').is_file()
+
+
+def test_each_shipped_report_is_its_configurations_default_folder():
+    """`static_dynamic` without --out rewrites the shipped report of its model and fixture."""
+    folders = sorted((static_dynamic.REPO / 'docs' / 'verification').glob('static_dynamic*'))
+    assert len(folders) == 4
+    for folder in folders:
+        header = (folder / 'report.md').read_text()
+        model, fixture = re.search(r'Static model: (\w+)\. Fixture: (\w+)\.', header).groups()
+        assert static_dynamic.default_report_folder(model, fixture) == folder
