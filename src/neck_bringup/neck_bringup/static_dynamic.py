@@ -27,6 +27,7 @@ Usage: python -m neck_bringup.static_dynamic [--protocol FILE] [--static-model p
 
 import argparse
 import csv
+import os
 import pathlib
 import sys
 import time
@@ -35,7 +36,9 @@ from neck_bringup import validation
 from neck_bringup.experiment import load_protocol, ProtocolError
 import numpy as np
 
-REPO = pathlib.Path(__file__).resolve().parents[3]
+# The repository (protocols in, reports out): NECK_REPO (ros2_ws/env.sh sets it) first, as
+# the installed package lives in ros2_ws/install; else the source tree this file is in.
+REPO = pathlib.Path(os.environ.get('NECK_REPO') or pathlib.Path(__file__).resolve().parents[3])
 SAMPLE_PERIOD = 0.01  # [s] of simulated time: the simulator's publish_rate of 100 Hz
 AXES = ('Fx', 'Fy', 'Fz', 'Mx', 'My', 'Mz')
 
