@@ -80,6 +80,7 @@ class SimNode(Node):
         self.sim.set_fixture(self.mode == 'isometric')
         rate = self.get_parameter('publish_rate').value
         self.steps_per_publish = max(1, int(round(1.0 / (rate * timestep))))
+        self._block_s = self.steps_per_publish * timestep  # [s] simulated, one publication
         self.paused = bool(self.get_parameter('start_paused').value)
         self.refused = 0
         self.resets = 0
@@ -197,8 +198,7 @@ class SimNode(Node):
         # block (10 steps at the defaults) and stepping every block that is due keeps the
         # pacing and the publication rate. As fast as possible (factor 0), or blocks shorter
         # than 1 ms of wall time, wake every 1 ms.
-        block = self.steps_per_publish * self.sim.model.opt.timestep
-        period = block / self._rtf if self._rtf > 0.0 else 0.0
+        period = self._block_s / self._rtf if self._rtf > 0.0 else 0.0
         if self.timer is not None:
             self.destroy_timer(self.timer)
         self.timer = self.create_timer(max(period, MIN_TIMER_PERIOD_S), self._tick)
@@ -211,9 +211,8 @@ class SimNode(Node):
             # Every block whose middle is due (so the physics leads the wall clock by at most
             # half a block), at most MAX_BLOCKS_PER_TICK: a slow machine falls behind instead
             # of never answering its services.
-            block = self.steps_per_publish * self.sim.model.opt.timestep
             due = self._sim_start + (time.monotonic() - self._wall_start) * self._rtf
-            blocks = min(int((due - self.sim.time) / block + 0.5), MAX_BLOCKS_PER_TICK)
+            blocks = min(int((due - self.sim.time) / self._block_s + 0.5), MAX_BLOCKS_PER_TICK)
         for _ in range(blocks):
             self._advance(self.steps_per_publish)
             self._publish()
