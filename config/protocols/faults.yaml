@@ -31,10 +31,10 @@ steps:
   - label: bad_activations
     bad_activations: 257
     hold: 0.6
-  - label: during_restart
-    direction: lateral_left
-    fraction: 0.5
-    hold: 8.0
+  - label: during_restart       # the restart takes about 6 s of wall time (1 s respawn
+    direction: lateral_left     # delay, 4.5-5 s to listening: 2.5 s of it the duplicate-name
+    fraction: 0.5               # check); run as fast as possible the simulation covers up to
+    hold: 12.0                  # 1.4 s a wall second, so 8 s once ended before it was back
   - label: recovered
     direction: extension
     fraction: 0.5
