@@ -27,9 +27,8 @@ from neck_bringup.bag_tools import BagError, BagWriter, FLUSH_PERIOD_S, offered_
 from neck_bringup.ros2cli import interface_class
 from neck_msgs.msg import RecorderStatus
 from neck_sim import interface
-from neck_sim.node_support import (DuplicateNodeError, exit_code_of, EXIT_DUPLICATE,
-                                   exit_if_teardown_hangs, init_with_stop_flag,
-                                   refuse_duplicate_name)
+from neck_sim.node_support import (DuplicateNodeError, end_without_teardown, exit_code_of,
+                                   EXIT_DUPLICATE, init_with_stop_flag, refuse_duplicate_name)
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 import rclpy
 from rclpy.clock import Clock, ClockType
@@ -283,9 +282,8 @@ def run_recording_node(node_class, args=None):
                 pass  # already reported; the durable part and its metadata stay
         raise SystemExit(1)
     finally:
-        exit_if_teardown_hangs(exit_code_of(sys.exc_info()[1]))
         if node is not None:
-            node.destroy_node()
+            end_without_teardown(exit_code_of(sys.exc_info()[1]))
         rclpy.try_shutdown()
 
 

@@ -250,10 +250,6 @@ class SideSpinner:
         return not self._thread.is_alive()
 
 
-# [s] how long a node's teardown (destroy_node, rclpy shutdown) may take once its work is done
-TEARDOWN_LIMIT_S = 3.0
-
-
 def exit_code_of(error):
     """Return the exit code a process ending with `error` (None: normally) should have."""
     if error is None:
@@ -263,20 +259,19 @@ def exit_code_of(error):
     return 1
 
 
-def exit_if_teardown_hangs(code, limit=TEARDOWN_LIMIT_S):
+def end_without_teardown(code):
     """
-    End the process with `code` if the teardown that follows takes longer than `limit` [s].
+    Flush the output and end the process with `code` at once, skipping rclpy's teardown.
 
-    Called when a node's work is done (bag closed, reports printed): a CI run once saw a
-    process hang in the DDS teardown after that, ignoring SIGINT and SIGTERM (which only set
-    the stop flag) until the runner killed it, and the run counted as failed.
+    Called when a node's work is done (publishers acknowledged, bag closed, reports printed).
+    Two CI runs saw a process hang in destroy_node/rclpy shutdown after that, ignoring
+    SIGINT and SIGTERM (which only set the stop flag) until the runner killed it, so the run
+    counted as failed. A watchdog thread could not end it: the hang holds the GIL. The
+    process's DDS participant goes with the process.
     """
-    def watchdog():
-        time.sleep(limit)
-        print(f'[teardown] rclpy/DDS teardown took over {limit:g} s: exiting with {code}',
-              file=sys.stderr, flush=True)
-        os._exit(code)
-    threading.Thread(target=watchdog, daemon=True, name='teardown watchdog').start()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 def spin_until_shutdown(node_factory, args=None, on_exit=None, name=None):
@@ -322,10 +317,6 @@ def spin_until_shutdown(node_factory, args=None, on_exit=None, name=None):
         if node is not None:
             if on_exit is not None:
                 on_exit(node)
-        exit_if_teardown_hangs(exit_code_of(sys.exc_info()[1]))
-        if node is not None:
-            for other in getattr(node, 'side_nodes', ()):
-                other.destroy_node()
-            node.destroy_node()
+            end_without_teardown(exit_code_of(sys.exc_info()[1]))
         rclpy.try_shutdown()
     return 0

@@ -1,27 +1,27 @@
-"""The teardown watchdog: a process whose work is done cannot hang in the DDS teardown."""
+"""Ending a node's process once its work is done, without rclpy's teardown."""
 
 import subprocess
 import sys
-import time
 
 from neck_sim.node_support import exit_code_of
 
-HANGING = """
-import time
-from neck_sim.node_support import exit_if_teardown_hangs
-exit_if_teardown_hangs(3, limit=0.3)
-time.sleep(60)  # a teardown that never returns
+ENDING = """
+import sys
+from neck_sim.node_support import end_without_teardown
+print('report printed', end='')  # unflushed: must still come out
+sys.stderr.write('warning written')
+end_without_teardown(3)
+print('never reached')
 """
 
 
-def test_a_hanging_teardown_ends_with_the_runs_exit_code():
-    """The watchdog ends a process stuck after its work with the code it would have had."""
-    start = time.monotonic()
-    done = subprocess.run([sys.executable, '-c', HANGING], capture_output=True, text=True,
+def test_the_process_ends_at_once_with_its_code_and_its_output():
+    """end_without_teardown flushes what was printed and exits with the run's code."""
+    done = subprocess.run([sys.executable, '-c', ENDING], capture_output=True, text=True,
                           timeout=30)
-    assert done.returncode == 3, done.stderr
-    assert time.monotonic() - start < 20
-    assert 'teardown took over 0.3 s' in done.stderr
+    assert done.returncode == 3
+    assert done.stdout == 'report printed'
+    assert 'warning written' in done.stderr
 
 
 def test_exit_codes_follow_the_ending():
