@@ -144,16 +144,19 @@ def test_evaluate_mvc_and_moment_arms():
     The nominal variant gives the report's MVC; sigma_max scales it nearly in proportion.
 
     Not exactly: the head's weight (M_pas) is a fixed flexion moment, so +20 % strength buys
-    more than 20 % extension and less than 20 % flexion.
+    more than 20 % extension. Flexion gains a little more than 20 % too: its limit is the
+    extension the suboccipital muscles can give at C1-C0 (against the excess flexion of the
+    hyoid muscles there), and the head's weight works against that as well.
     """
     nominal = sweep_variant.evaluate({}, ['mvc', 'moment_arms'])
     assert set(sweep_variant.output_columns(['mvc', 'moment_arms'])) <= set(nominal)
     assert nominal['mvc_full.flexion'] == pytest.approx(report_flexion_mvc(), abs=0.05)
     assert 0 < nominal['ackland_within_1sd'] <= nominal['ackland_rows']
     stronger = sweep_variant.evaluate({'sigma_max': 8.4e5}, ['mvc'])
-    extension = stronger['mvc_full.extension'] / nominal['mvc_full.extension']
-    flexion = stronger['mvc_full.flexion'] / nominal['mvc_full.flexion']
-    assert 1.15 < flexion < 1.2 < extension < 1.25
+    for direction in ('flexion', 'extension', 'lateral_left', 'axial_rotation_left'):
+        ratio = stronger[f'mvc_full.{direction}'] / nominal[f'mvc_full.{direction}']
+        assert 1.19 < ratio < 1.21, direction
+    assert stronger['mvc_full.extension'] / nominal['mvc_full.extension'] > 1.2
 
 
 def test_run_one_records_a_failure(tmp_path):

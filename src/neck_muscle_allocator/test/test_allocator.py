@@ -28,10 +28,14 @@ def kkt_violation(solver, x, load):
     """
     Return the largest violation of the KKT conditions of the load-sharing QP at x.
 
-    Multipliers are recovered independently of the solver: the row multipliers by least
-    squares on the free variables, then the bound multipliers from stationarity; reported:
-    stationarity on free variables, sign of bound and row multipliers, complementarity.
+    Multipliers are recovered independently of the solver, with the signs KKT requires: a
+    row inside its band has none; rows on their lower bound get lam >= 0, on their upper
+    bound lam <= 0, by a sign-bounded least-squares fit of stationarity on the free
+    variables (an unconstrained fit picks one of many multiplier vectors when the active
+    rows are degenerate, and that one may have the wrong signs). Reported: stationarity on
+    the free variables, and the sign of the bound multipliers at 0 and at the cap.
     """
+    from scipy.optimize import lsq_linear
     h = 2.0 * solver.cost_quadratic
     g = solver.cost_linear
     a = solver.matrix
@@ -39,21 +43,24 @@ def kkt_violation(solver, x, load):
     w = a @ x
     free = (x > 1e-7) & (x < solver.upper - 1e-7)
     gradient = h * x + g
-    lam = np.linalg.lstsq(a[:, free].T, gradient[free], rcond=None)[0]
     scale = np.abs(gradient).max()
+    slack = 1e-5
+    on_lower = w <= lower + slack
+    on_upper = w >= upper - slack
+    active = on_lower | on_upper
+    low = np.where(on_lower[active] & ~on_upper[active], 0.0, -np.inf)
+    high = np.where(on_upper[active] & ~on_lower[active], 0.0, np.inf)
+    lam = np.zeros(a.shape[0])
+    if active.any() and free.any():
+        fit = lsq_linear(a[active][:, free].T, gradient[free], bounds=(low, high),
+                         tol=1e-12, lsmr_tol='auto')
+        lam[active] = fit.x
     violations = [np.abs(a[:, free].T @ lam - gradient[free]).max(initial=0.0) / scale]
     reduced = gradient - a.T @ lam  # = bound multipliers: >= 0 at 0, <= 0 at the cap
     at_zero = x <= 1e-7
     at_cap = x >= solver.upper - 1e-7
     violations.append(max(-reduced[at_zero].min(initial=0.0), 0.0) / scale)
     violations.append(max(reduced[at_cap].max(initial=0.0), 0.0) / scale)
-    # Rows: lam > 0 only on the lower bound, < 0 only on the upper, 0 inside the band.
-    slack = 1e-5
-    on_lower = w <= lower + slack
-    on_upper = w >= upper - slack
-    violations.append(np.abs(lam[~on_lower & ~on_upper]).max(initial=0.0) / scale)
-    violations.append(max(-lam[on_lower & ~on_upper].min(initial=0.0), 0.0) / scale)
-    violations.append(max(lam[on_upper & ~on_lower].max(initial=0.0), 0.0) / scale)
     return max(violations)
 
 
@@ -224,7 +231,9 @@ def test_homogeneous_problem_scales_exactly(model):
     solver.qp.update(g=solver.fast.g)
     load = np.array([40.0, 10.0, 0.0, 0.0, 0.0, 1.0])
     base = solver.allocate(load[:3], load[3:]).activation
-    for s in (0.5, 2.0):
+    for s in (0.5, 1.5):
+        # The premise: no activation reaches its cap of 1 at s (the cap does not scale).
+        assert s * base.max() < 0.95
         scaled = solver.allocate(s * load[:3], s * load[3:]).activation
         np.testing.assert_allclose(scaled, s * base, atol=1e-5)
 

@@ -110,6 +110,17 @@ PATH_NOTES['splenius_capitis'] = (
 FOLLOWER_NOTE = ('curved path: via points where the neutral line crosses the mid-height of '
                  'the vertebrae it spans, fixed to them (de Bruijn 2016 section 3; Suderman and '
                  'Vasavada 2012, J Biomech 45:400)')
+# The thoracic inlet: Baker 2021 (Global Spine J 13(3):705, doi:10.1177/21925682211005730),
+# CT of 65 adults: thoracic inlet distance (centre of the T1 upper endplate to the upper end
+# of the sternum) 66.1 mm, SD 6.6. HYOID's (thoracic_inlet) is 50.3 mm, 2.4 SD short: its
+# manubrium sits too close to the spine, and with it the origins of the muscles on the
+# manubrium and the medial clavicle (which moves with the manubrium at the sternoclavicular
+# joint). Those origins are moved along the inlet line to Baker's mean.
+INLET_DISTANCE = 0.0661  # [m] Baker 2021, mean
+INLET_MUSCLES = ('stern_mast', 'cleid_mast', 'cleid_occ', 'Sterno_hyoid', 'SternoThyroid')
+INLET_NOTE = ('origin on the manubrium or medial clavicle moved {shift:.1f} mm along the '
+              "thoracic inlet line: HYOID's inlet distance {hyoid:.1f} mm, Baker 2021 (Global "
+              'Spine J 13:705, CT of 65 adults) 66.1 mm')
 LEVEL_BODIES = ['C1', 'C2', 'C3', 'C4', 'C5', 'C6', 'C7', 'T1', 'T2']
 HYOID_SOURCE = 'HYOID 1.2 (Mortensen et al. 2018, MIT)'
 LANDMARK_SOURCE = 'landmarks from the HYOID meshes (vertebra_landmarks.csv)'
@@ -152,6 +163,19 @@ def mesh_landmarks(vertices):
     return marks
 
 
+def atlas_superior_facet(vertices):
+    """
+    Return the centre [m] of the atlas's right superior articular facet (C1 body frame).
+
+    Rule: the mean of the vertices 12-28 mm right of the midline within 4 mm of the highest
+    of them: the facet that receives the occipital condyle. On HYOID's C1 it spans 25 mm
+    antero-posteriorly, the condylar length of Chancey et al. 2007 (25.4 +- 3.2 mm).
+    """
+    v = np.unique(np.round(vertices, 6), axis=0)
+    band = v[(v[:, 1] < -0.012) & (v[:, 1] > -0.028)]
+    return band[band[:, 2] > band[:, 2].max() - 0.004].mean(axis=0)
+
+
 class Anatomy:
     """Landmarks and HYOID points in the T1 frame (neutral pose), fixed to project bodies."""
 
@@ -167,6 +191,15 @@ class Anatomy:
             world = self.origin[row['body']] + [float(row[a]) for a in 'xyz']
             self.hyoid_points.setdefault(row['muscle'], []).append((row['body'], world))
             self.hyoid_force[row['muscle']] = float(row['max_isometric_force_N'])
+        self.inlet = self._thoracic_inlet()
+        endplate, sternum = self.inlet
+        length = np.linalg.norm(sternum - endplate)
+        self.inlet_shift = (INLET_DISTANCE - length) * (sternum - endplate) / length
+        for muscle, points in self.hyoid_points.items():
+            if muscle.removesuffix('_L') in INLET_MUSCLES:
+                self.hyoid_points[muscle] = [
+                    (body, point + self.inlet_shift if body == 'T1' else point)
+                    for body, point in points]
         self.landmarks = {}  # (body, name) -> world position; body is the one it is fixed to
         for body in CHAIN[1:8]:
             mesh = MESHES[body][0]
@@ -175,12 +208,39 @@ class Anatomy:
                         @ HYOID_TO_PROJECT.T + hyoid_origin)
             for name, point in mesh_landmarks(vertices).items():
                 self.landmarks[(body, name)] = self.origin[body] + point
+            if body == 'C1':
+                facet = atlas_superior_facet(vertices)
+                self.landmarks[('C1', 'sup_facet')] = self.origin['C1'] + facet
         spacing = self.origin['C7'] - self.origin['C6']
         for level, body in ((1, 'T1'), (2, 'T2')):
             for (owner, name), point in list(self.landmarks.items()):
                 if owner == 'C7':
                     self.landmarks[(body, name)] = point + level * spacing
         self._skull_landmarks()
+
+    def _thoracic_inlet(self):
+        """
+        Return (T1 upper endplate centre, upper end of the sternum) [m] of HYOID's meshes.
+
+        Mid-sagittal (|y| < 8 mm; 6 mm for the sternum) vertices: the endplate centre is
+        halfway between the highest vertex of the T1 body's front (8-16 mm anterior of the T1
+        origin) and of its back (-4 to 2 mm); the sternum's upper end is the highest vertex of
+        the rib cage more than 20 mm anterior.
+        """
+        parts = {part[0]: part[3] for part in self.model_data.bodies['T1']['parts']}
+
+        def vertices(mesh, part):
+            stl = read_stl_vertices(self.model_data.mesh_dir / f'{mesh}.stl')
+            return np.unique(np.round(stl @ HYOID_TO_PROJECT.T + parts[part], 6), axis=0)
+
+        def highest(v, front, back, half_width=0.008):
+            band = v[(np.abs(v[:, 1]) < half_width) & (v[:, 0] > front) & (v[:, 0] < back)
+                     & (v[:, 2] < 0.02)]
+            return band[band[:, 2].argmax()] * [1.0, 0.0, 1.0]
+
+        spine, ribs = vertices('tlspine', 'spine'), vertices('ribcage', 'ribcage')
+        endplate = 0.5 * (highest(spine, 0.008, 0.016) + highest(spine, -0.004, 0.002))
+        return endplate, highest(ribs, 0.02, 1.0, half_width=0.006)
 
     def _mesh_origin(self, body, mesh):
         for part in self.model_data.bodies[body]['parts']:
@@ -522,6 +582,11 @@ def segment_pcsa(anatomy, strength_rule=DEFAULT_STRENGTH_RULE):
             source = f'{VIVAPLUS_SOURCE} {" + ".join(names)}: total shared by {counts[muscle]}'
         if muscle in PATH_NOTES:
             source += f'; {PATH_NOTES[muscle]}'
+        if muscle in ('sternocleidomastoid', 'sternohyoid', 'sternothyroid'):
+            endplate, sternum = anatomy.inlet
+            source += '; ' + INLET_NOTE.format(
+                shift=1e3 * np.linalg.norm(anatomy.inlet_shift),
+                hyoid=1e3 * np.linalg.norm(sternum - endplate))
         result.append((muscle, segment, points, pcsa, source))
     return result
 
@@ -616,10 +681,13 @@ SLACK_STRAIN = 0.10  # tuned: ligaments engage beyond the Panjabi 1 N m range (p
 # a joint that can no longer sink under its ligaments stretches them further, and with the
 # C2-C1 slack at 25 % (the value before) the capsules held C1-C2 axial rotation to 46.1 deg
 # left+right against Panjabi's 56.7 (SD 4.8); 35 % gave 50.2, 50 % gives 55.4. With 10 % at
-# C1-C0, C0-C1 flexion-extension reached 21.4 deg against 27.4 (3.7); 20 % gives 26.5. The
+# C1-C0, C0-C1 flexion-extension reached 21.4 deg against 27.4 (3.7); 20 % gave 26.5 about
+# HYOID's C1-C0 centre. About Chancey's centre (8.5 mm further back, 3 mm higher: see
+# upper_joint_centres) the anterior membrane is further from the axis and 20 % held
+# extension to 13.9 deg (21.1 in all); 35 % gives 17.8 (25.0), 60 % 18.1 (25.3). The
 # atlanto-axial capsules are the laxest of the spine (about 40 deg of rotation each way).
 ATLANTOAXIAL_SLACK_STRAIN = 0.5
-OCCIPITAL_SLACK_STRAIN = 0.20
+OCCIPITAL_SLACK_STRAIN = 0.35
 FACET_ANGLE = np.radians(45.0)  # inclination of C2-T1 facets to the transverse plane
 FACET_LEVER = 0.01  # [m] strut length along the facet normal
 # [m] clearance of the C2-T1 facets before contact (estimate: with no clearance the 45 deg
@@ -627,6 +695,7 @@ FACET_LEVER = 0.01  # [m] strut length along the facet normal
 # 1 N m range). The load-bearing C0-C1 and C1-C2 joints have none.
 FACET_GAP = 0.0005
 ANDERST_TABLE = DATA_DIR / 'validation' / 'icr_anderst2013.csv'
+CHANCEY_TABLE = DATA_DIR / 'validation' / 'icr_anderst2013_chancey2007_long.csv'
 ANDERST_LEVELS = {'T1_C7': None, 'C7_C6': 'C7-C6', 'C6_C5': 'C6-C5', 'C5_C4': 'C5-C4',
                   'C4_C3': 'C4-C3', 'C3_C2': 'C3-C2'}
 
@@ -647,6 +716,47 @@ def anderst_mean_offset(path=ANDERST_TABLE):
     return 1e-3 * anterior, 1e-3 * superior
 
 
+def chancey_offsets(path=CHANCEY_TABLE):
+    """
+    Return {joint: (anterior, superior) [m]} of Chancey et al. 2007's centres of rotation.
+
+    C1_skull (OC-C1) and C2_C1 (C1-C2): the mean in vitro sagittal-plane centre of rotation
+    relative to the centroid of the occipital condylar surface (both given from the external
+    auditory meatus in that study, so their difference is frame-free up to the head's
+    pitch).
+    """
+    # Not read_table: the table's area and length rows have no direction.
+    with open(path, newline='') as handle:
+        values = {(row['level'], row['direction']): float(row['value'])
+                  for row in csv.DictReader(handle)
+                  if row['study'] == 'Chancey2007' and row['direction']}
+    offsets = {}
+    for joint, level in (('C1_skull', 'C0-C1 (OC-C1)'), ('C2_C1', 'C1-C2')):
+        try:
+            offsets[joint] = tuple(
+                1e-3 * (values[(level, axis)] - values[('occipital condyle', axis)])
+                for axis in ('anterior', 'superior'))
+        except KeyError as missing:
+            raise ValueError(f'{path}: Chancey2007 row {missing} is missing') from None
+    return offsets
+
+
+def upper_joint_centres(anatomy):
+    """
+    Return {'C2_C1': point, 'C1_skull': point} [m, T1 frame]: the upper joints' centres.
+
+    C1-C0: the centre of the atlas's superior facet (the condyles' seat, in the mid-sagittal
+    plane) plus Chancey et al. 2007's offset of the OC-C1 centre of rotation from the
+    condylar centroid. C2-C1: HYOID's (the C1 frame origin). Chancey's C1-C2 centre, placed
+    the same way, lies in the C2 body 14 mm below the dens's contact with the anterior arch
+    of C1: rotating about it drives the arch into the dens (the dens struts then stop
+    flexion at 2.6 deg at 1 N m against Panjabi's 12.3), so it is not used.
+    """
+    seat = anatomy.mark('C1', 'sup_facet')[1] * [1.0, 0.0, 1.0]
+    forward, up = chancey_offsets()['C1_skull']
+    return {'C2_C1': anatomy.origin['C1'], 'C1_skull': seat + [forward, 0.0, up]}
+
+
 def joint_centre_rows(anatomy):
     """
     Return the joint_centres.csv rows: the centre of each joint's 6-DOF law.
@@ -659,10 +769,17 @@ def joint_centre_rows(anatomy):
     wall), which put the model's ICRs 3-6 mm posterior of Anderst 2013's in vivo ICRs.
     Rule: every disc joint (T1-C7 ... C3-C2) is centred at the lower body's centre plus one
     offset, Anderst's ICR averaged over the five levels (a calibration of two numbers on ten;
-    the level-to-level differences stay a test). C2-C1 and C1-C0 keep HYOID's centres.
+    the level-to-level differences stay a test). C1-C0 is centred at Chancey et al. 2007's
+    in vitro centre of rotation, placed from the condyles' seat (upper_joint_centres).
+    HYOID's centre, the skull frame origin, lies 8.5 mm anterior and 3 mm inferior of it,
+    which lengthened every extensor's moment arm at C1-C0 and shortened every flexor's
+    (Ackland 2011's rows there were 7-15 mm shorter behind the joint and 8 mm longer in
+    front). C2-C1 keeps HYOID's centre (see upper_joint_centres).
     Points are given in the upper body's frame (where MuJoCo places the hinges).
     """
     anterior, superior = anderst_mean_offset()
+    upper_offsets = chancey_offsets()
+    upper_centres = upper_joint_centres(anatomy)
     rows = []
     for lower, upper in zip(CHAIN, CHAIN[1:]):
         joint = f'{lower}_{upper}'
@@ -670,9 +787,15 @@ def joint_centre_rows(anatomy):
             centre = anatomy.mark(lower, 'body')[1] + [anterior, 0.0, superior]
             source = ('lower body centre + Anderst 2013 ICR averaged over C7-C6 ... C3-C2 '
                       f'({anterior * 1e3:.2f} mm anterior, {superior * 1e3:.2f} mm superior)')
-        else:
-            centre = anatomy.origin[upper]
+        elif joint == 'C2_C1':
+            centre = upper_centres[joint]
             source = f'{HYOID_SOURCE} joint centre'
+        else:
+            forward, up = upper_offsets[joint]
+            centre = upper_centres[joint]
+            source = ('atlas superior facet centre (condyle seat) + Chancey 2007 centre of '
+                      f'rotation from the condylar centroid ({forward * 1e3:.1f} mm anterior, '
+                      f'{up * 1e3:.1f} mm superior)')
         rows.append({'joint': joint, 'lower_body': lower, 'upper_body': upper,
                      **_xyz('', centre - anatomy.origin[upper]), 'source': source})
     return rows
@@ -734,14 +857,15 @@ def facet_rows(anatomy):
             'between the articular pillars; 45 deg facet inclination (estimate)')
     # Upper joints: the struts point at the joint centre (the centre of the condyles' cup),
     # so that rotation about it slides the surfaces instead of prying them apart.
+    centres = upper_joint_centres(anatomy)
     condyle = mk('skull', 'condyle')[1]
     for part, shift in (('anterior', 0.008), ('posterior', -0.008)):
         point = condyle + [shift, 0, -0.004]
-        add(f'C1_C0_condyle_{part}', 'C1', 'skull', point, anatomy.origin['skull'] - point,
+        add(f'C1_C0_condyle_{part}', 'C1', 'skull', point, centres['C1_skull'] - point,
             'lateral mass of C1 under the occipital condyle; normal towards the C1-C0 centre',
             gap=0.0)
     point = mk('C1', 'ap')[1] + [0, 0, -0.006]
-    add('C2_C1_lateral', 'C2', 'C1', point, anatomy.origin['C1'] - point,
+    add('C2_C1_lateral', 'C2', 'C1', point, centres['C2_C1'] - point,
         'lateral atlanto-axial joint under the C1 lateral mass; normal towards the C2-C1 centre',
         gap=0.0)
     add('C2_C1_dens_anterior', 'C2', 'C1', mk('C2', 'dens_front')[1],

@@ -208,7 +208,7 @@ def test_hinges_sit_at_the_joint_centres_of_the_table(neck):
 
 
 def test_disc_joint_centres_follow_the_stated_rule():
-    """Disc joints: lower body centre + Anderst's mean ICR offset; C2-C1, C1-C0: HYOID's."""
+    """Disc joints: lower body centre + Anderst's mean ICR offset; C1-C0: Chancey's."""
     anatomy = segmentation.Anatomy()
     anterior, superior = segmentation.anderst_mean_offset()
     assert anterior == pytest.approx(-2.1e-3) and superior == pytest.approx(2.38e-3)
@@ -219,8 +219,17 @@ def test_disc_joint_centres_follow_the_stated_rule():
         world = anatomy.origin[upper] + [float(rows[joint][a]) for a in 'xyz']
         offset = world - anatomy.mark(lower, 'body')[1]
         np.testing.assert_allclose(offset, [anterior, 0.0, superior], atol=1e-6)
-    for joint in ('C2_C1', 'C1_skull'):
-        assert [float(rows[joint][a]) for a in 'xyz'] == [0.0, 0.0, 0.0]
+    # Chancey 2007 (from the external auditory meatus): OC-C1 centre 22.5 mm posterior and
+    # 22.6 mm inferior, C1-C2 7.4 / 46.7, condylar centroid 18.4 / 31.0.
+    offsets = segmentation.chancey_offsets()
+    np.testing.assert_allclose(offsets['C1_skull'], [-4.1e-3, 8.4e-3], atol=1e-9)
+    np.testing.assert_allclose(offsets['C2_C1'], [11.0e-3, -15.7e-3], atol=1e-9)
+    seat = anatomy.mark('C1', 'sup_facet')[1]
+    assert seat[1] < -0.012  # the right facet, lateral of the dens
+    world = anatomy.origin['skull'] + [float(rows['C1_skull'][a]) for a in 'xyz']
+    forward, up = offsets['C1_skull']
+    np.testing.assert_allclose(world - seat * [1, 0, 1], [forward, 0.0, up], atol=1e-6)
+    assert [float(rows['C2_C1'][a]) for a in 'xyz'] == [0.0, 0.0, 0.0]  # HYOID's
 
 
 @pytest.mark.parametrize('edit, message', [

@@ -83,7 +83,9 @@ def test_relaxation_time_is_the_simulated_decay():
     sim.set_fixture(True)
     rest = np.zeros(neck.n_muscles)
     sim.set_activation(rest)
-    sim.run(3.0)
+    # 8 s: the slowest mode (the atlas pitching between skull and C2, 0.73 s) is one gravity
+    # excites; after 3 s its remainder was as large as the 1e-3 displacement below.
+    sim.run(8.0)
     equilibrium = sim.data.qpos.copy()
     result = held_relaxation(neck, rest, equilibrium, 'rigid')
     assert result.unstable_modes == 0 and result.times.size == 42
