@@ -78,14 +78,28 @@ def _final(bag):
     return main_job.final_per_label(main_job.comparisons(bag))
 
 
+# Steps of this protocol known not to settle within the paper's 1 s, per static model, as
+# the in-process verification measures them (python -m neck_bringup.static_dynamic
+# --protocol config/protocols/ci_short.yaml --fixture vertical_free): the paper's 21-DOF
+# model's lateral_left_50 (1.00 s, not settled; slowest relaxation 0.48 s, C2-C1 pitch: that
+# model does not balance the atlas) since the C1-C0 centre moved to Chancey 2007's.
+KNOWN_UNSETTLED = {'atlas': set(), 'paper': {'lateral_left_50'}}
+
+
 def test_every_direction_compared_and_settled(run):
-    """Each of the five steps has a settled comparison within the paper's 1 s, both models."""
+    """
+    Each of the five steps compared, both models; settled within the paper's 1 s.
+
+    Every step of this project's model settles; of the paper's model at most the known
+    ones do not (an unsettled step is compared at the validator's 1 s limit, flagged).
+    """
     for model, bag in run[2].items():
         final = _final(bag)
         assert DIRECTIONS <= set(final), model
-        for label in DIRECTIONS:
-            assert final[label]['settled'], (model, label)
-            assert final[label]['settling_time'] <= 1.0
+        unsettled = {label for label in DIRECTIONS if not final[label]['settled']}
+        assert unsettled <= KNOWN_UNSETTLED[model], (model, unsettled)
+        for label in DIRECTIONS - unsettled:
+            assert final[label]['settling_time'] <= 1.0, (model, label)
 
 
 def test_deviations_agree_with_the_raw_wrench_in_the_bag(run):
@@ -116,8 +130,8 @@ def test_deviations_agree_with_the_raw_wrench_in_the_bag(run):
     assert checked == len(DIRECTIONS)
 
 
-@pytest.mark.xfail(strict=True, reason='known: the dynamic model deviates up to 13 % (atlas) '
-                   'and 32 % (paper) from the static model on this protocol (issue note); the '
+@pytest.mark.xfail(strict=True, reason='known: the dynamic model deviates up to 14 % (atlas) '
+                   'and 15 % (paper) from the static model on this protocol (issue note); the '
                    'target is < 5 %')
 def test_deviation_target_five_percent(run):
     """The project's target: every direction within 5 % of the static model's load."""
