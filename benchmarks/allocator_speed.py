@@ -38,9 +38,20 @@ SOLVER_OPTIONS = {'highs': {'time_limit': 2.0}}
 
 
 def sequences(count, solver):
-    """Return {name: list of 6-vector loads}: slowly varying, and random (feasible) loads."""
+    """
+    Return {name: list of 6-vector loads}: slowly varying, and random (feasible) loads.
+
+    The slowly varying path (up to 100 N forward, 30 N sideways, 2 N m of twist) is scaled
+    down as a whole where it would leave the model's strength, to 90 % of its closest
+    approach to the limit, so that it stays one smooth path within strength (the atlas
+    model's flexion MVC is 98 N).
+    """
     slow = [np.array([60 + 40 * np.sin(k / 40), 30 * np.cos(k / 55), 0.0, 0.0, 0.0,
                       2.0 * np.sin(k / 47)]) for k in range(count)]
+    reach = min(solver.max_scale(load) or 0.0 for load in slow)
+    if reach < 1.0:
+        print(f'slowly varying path scaled by {0.9 * reach:.3f} to stay within strength')
+        slow = [0.9 * reach * load for load in slow]
     rng = np.random.default_rng(7)
     random = []
     while len(random) < count:
