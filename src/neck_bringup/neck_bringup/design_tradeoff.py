@@ -40,9 +40,12 @@ DISC_LAWS = {'Table 1': {}, 'shear x3': {'shear_scale': 3.0},
              'shear x10, upper joints in contact shear': {'shear_scale': 10.0,
                                                           'upper_shear': 'contact'},
              'muscle short-range stiffness q=10': {'short_range_stiffness': 10.0},
-             'muscle short-range stiffness q=40': {'short_range_stiffness': 40.0}}
+             'muscle short-range stiffness q=40': {'short_range_stiffness': 40.0},
+             'scapular muscles off': {'caps': {'scapular': 0.0}}}
 # Study laws that are model options rather than disc-law arguments.
 MODEL_OPTION_LAWS = ('short_range_stiffness',)
+# Study laws that are the allocator's (activation caps): the dynamic model keeps Table 1.
+ALLOCATOR_LAWS = ('caps',)
 # (static model, fixture, band, disc laws): the paper's reproduction first, then the
 # alternatives, then the disc-law studies (not the model: Table 1 fixes the disc laws).
 DESIGNS = (
@@ -64,6 +67,8 @@ DESIGNS = (
     ('atlas', 'vertical_free', 0.01, 'shear x10, upper joints in contact shear'),
     ('atlas', 'vertical_free', 0.01, 'muscle short-range stiffness q=10'),
     ('atlas', 'vertical_free', 0.01, 'muscle short-range stiffness q=40'),
+    ('atlas', 'vertical_free', 0.01, 'scapular muscles off'),
+    ('paper', 'vertical_free', 0.01, 'scapular muscles off'),
 )
 MVC_DIRECTIONS = ('flexion', 'extension', 'lateral_left', 'axial_rotation_left')
 # Ranges of the experimental study means (validation/mvc_head_force.csv, mvc_moment_t1c7.csv
@@ -72,11 +77,11 @@ EXPERIMENTS = {'flexion': (130.0, 211.0), 'extension': (219.0, 347.0),
                'lateral_left': (150.0, 307.0), 'axial_rotation_left': (11.0, 19.0)}
 
 
-def strength(static_model, tolerance):
-    """Return {direction: (full MVC, T1-C7-only MVC)} [N or N m] at `tolerance`."""
+def strength(static_model, tolerance, caps=None):
+    """Return {direction: (full MVC, T1-C7-only MVC)} [N or N m] at `tolerance` (and caps)."""
     from neck_muscle_allocator.allocator import MuscleAllocator
-    full = MuscleAllocator(static_model, 'full', tolerance=tolerance)
-    t1c7 = MuscleAllocator(static_model, 't1c7', tolerance=tolerance)
+    full = MuscleAllocator(static_model, 'full', tolerance=tolerance, caps=caps)
+    t1c7 = MuscleAllocator(static_model, 't1c7', tolerance=tolerance, caps=caps)
     return {d: (full.max_scale(full.unit_direction(d)), t1c7.max_scale(t1c7.unit_direction(d)))
             for d in MVC_DIRECTIONS}
 
@@ -90,7 +95,8 @@ def disc_variant(name, fixture, laws):
     options = {k: v for k, v in arguments.items() if k in MODEL_OPTION_LAWS}
     neck = NeckModel(ModelOptions(fixture=fixture, **options))
     neck.intervertebral = IntervertebralLaws(
-        **{k: v for k, v in arguments.items() if k not in MODEL_OPTION_LAWS})
+        **{k: v for k, v in arguments.items()
+           if k not in MODEL_OPTION_LAWS + ALLOCATOR_LAWS})
     return neck, build_static_model(neck, joint_set=name)
 
 
@@ -98,14 +104,15 @@ def evaluate(design, protocol, static_models, models, progress=print):
     """Return the figures of one design (dict) from its protocol run and its MVC."""
     name, fixture, tolerance, laws = design
     started = time.monotonic()
-    if laws == 'Table 1':
+    caps = DISC_LAWS[laws].get('caps')
+    if all(key in ALLOCATOR_LAWS for key in DISC_LAWS[laws]):  # Table 1's dynamic model
         neck, static = models[fixture], static_models[name]
     else:
         neck, static = disc_variant(name, fixture, laws)
     results, _ = run_protocol(protocol, static, fixture=fixture, neck_model=neck,
-                              tolerance=tolerance, progress=None)
+                              tolerance=tolerance, progress=None, caps=caps)
     deviation = np.array([r['figures']['relative_deviation'] for r in results])
-    mvc = strength(static, tolerance)
+    mvc = strength(static, tolerance, caps)
     row = {'static_model': name, 'fixture': fixture, 'band_percent': 100 * tolerance,
            'disc_laws': laws,
            'max_deviation_percent': 100 * float(deviation.max()),
@@ -183,7 +190,11 @@ def write(rows, out):
               "compresses and deforms under the muscles' pull, so the springs shorten and "
               "take force off the muscles, and the deviation grows with q. A real muscle's "
               'short-range stiffness acts about the length at which its force developed, '
-              'so it cannot hold the neck nearer the static model in steady state.', '']
+              'so it cannot hold the neck nearer the static model in steady state. Scapular '
+              'muscles off: the allocator (MVC and every step) without the muscles that run '
+              'to the scapula and clavicle (trapezius, levator scapulae, rhomboid minor: caps '
+              'scapular = 0), whose shoulder girdle is fixed to T1 in both models; the dynamic '
+              'model is Table 1.', '']
     (out / 'tradeoff.md').write_text('\n'.join(lines))
     return out / 'tradeoff.md'
 

@@ -44,7 +44,7 @@ AXES = ('Fx', 'Fy', 'Fz', 'Mx', 'My', 'Mz')
 
 
 def run_protocol(protocol, static_model, variant=None, progress=print, fixture='rigid',
-                 neck_model=None, tolerance=0.01):
+                 neck_model=None, tolerance=0.01, caps=None):
     """
     Play `protocol` in the dynamic model; return (results, traces).
 
@@ -54,20 +54,23 @@ def run_protocol(protocol, static_model, variant=None, progress=print, fixture='
     slowest_dof of the held neck at the hold's end); fixture: 'rigid' or
     'vertical_free' (see the module docstring); neck_model: a NeckModel built with that
     fixture (default: the shipped model); tolerance: the allocator's band (fraction of
-    |M_des| per equilibrium row, the paper's 1 % by default); traces: {label: (times [s],
-    loads (n, 6))} over each whole hold.
+    |M_des| per equilibrium row, the paper's 1 % by default); caps: the allocator's activation
+    caps by muscle group ({'scapular': 0.0}: a study; none by default, as the graph's
+    allocator); traces: {label: (times [s], loads (n, 6))} over each whole hold.
     """
     from neck_muscle_allocator.allocator import DEFAULT_WARM_UP_LOADS, MuscleAllocator
     from neck_sim.simulation import ModelOptions, NeckModel, NeckSimulation
     from neck_sim.stability import held_relaxation, held_stability
-    allocator = MuscleAllocator(static_model, variant or protocol.variant, tolerance=tolerance)
+    allocator = MuscleAllocator(static_model, variant or protocol.variant, tolerance=tolerance,
+                                caps=caps)
     # Warmed up as the allocator node's (its default warm_up_loads): the strength envelope
     # then knows the protocol's MVC steps are at the limit, as the node does.
     allocator.warm_up(DEFAULT_WARM_UP_LOADS)
     # The MVC of each direction from an allocator of its own, as the allocator node's MVC
     # service has: at a load on the strength limit the QP's answer depends on the solver's
     # warm start, so the load allocator must see the graph's sequence of loads only.
-    limits = MuscleAllocator(static_model, variant or protocol.variant, tolerance=tolerance)
+    limits = MuscleAllocator(static_model, variant or protocol.variant, tolerance=tolerance,
+                             caps=caps)
     neck = neck_model or NeckModel(ModelOptions(fixture=fixture))
     sim = NeckSimulation(neck)
     sim.set_fixture(True)
@@ -274,20 +277,32 @@ def main(argv=None):
     parser.add_argument('--out', help='report folder (default: the shipped one of this static '
                         'model and fixture, docs/verification/static_dynamic[_vertical_free]'
                         '[_atlas])')
+    parser.add_argument('--caps', nargs='*', default=[], metavar='GROUP:CAP',
+                        help='activation caps by muscle group, e.g. scapular:0 (a study; '
+                        'with caps, --out is required: the shipped reports have none)')
     args = parser.parse_args(argv)
+    if args.caps and not args.out:
+        parser.error('--caps needs --out (the shipped reports are without caps)')
     args.out = args.out or str(default_report_folder(args.static_model, args.fixture))
+    from neck_muscle_allocator.allocator import (AllocatorInputError, MuscleAllocator,
+                                                 parse_caps)
     from neck_muscle_allocator.static_model import (STATIC_MODEL_FILES, StaticModel,
                                                     StaticModelError)
     try:
+        caps = parse_caps(args.caps)
         protocol = load_protocol(args.protocol)
         static_model = StaticModel.load(STATIC_MODEL_FILES[args.static_model])
-    except (ProtocolError, StaticModelError) as error:
+        if caps:  # unknown groups or bad values refused before the run
+            MuscleAllocator(static_model, protocol.variant, caps=caps)
+    except (ProtocolError, StaticModelError, AllocatorInputError) as error:
         print(f'static_dynamic: {error}', file=sys.stderr)
         return 2
     started = time.monotonic()
-    results, traces = run_protocol(protocol, static_model, fixture=args.fixture)
-    largest, mean = write_report(results, traces, args.out,
-                                 f'Static vs dynamic: {protocol.name}', args.static_model,
+    results, traces = run_protocol(protocol, static_model, fixture=args.fixture,
+                                   caps=caps or None)
+    title = f'Static vs dynamic: {protocol.name}' + (
+        f' (caps {", ".join(f"{g}:{c:g}" for g, c in caps.items())})' if caps else '')
+    largest, mean = write_report(results, traces, args.out, title, args.static_model,
                                  args.fixture, static_model.load_map)
     print(f'largest deviation {100 * largest:.1f} %, mean {100 * mean:.1f} % '
           f'({time.monotonic() - started:.0f} s); report: {args.out}/report.md')

@@ -91,6 +91,27 @@ def test_design_tradeoff_row_and_table(tmp_path):
     assert '| paper | vertical_free | 0.1 % | Table 1 |' in text
     assert text.count('| yes |') == int(row['mvc_in_range'])
     assert (tmp_path / 'tradeoff.csv').is_file()
+    # An allocator study (caps) keeps the dynamic model and caps both the run and the MVC.
+    capped = design_tradeoff.evaluate(('paper', 'vertical_free', 0.01, 'scapular muscles off'),
+                                      protocol, static_models, models, progress=None)
+    off = design_tradeoff.strength(static_models['paper'], 0.01, {'scapular': 0.0})
+    assert capped['mvc_extension'] == off['extension'][0] < strength['extension'][0]
+    results, _ = static_dynamic.run_protocol(protocol, static_models['paper'],
+                                             fixture='vertical_free',
+                                             neck_model=models['vertical_free'], progress=None,
+                                             caps={'scapular': 0.0})
+    assert capped['max_deviation_percent'] == 100 * results[0]['figures']['relative_deviation']
+    assert capped['max_deviation_percent'] != row['max_deviation_percent']
+
+
+def test_caps_are_checked_before_the_run(tmp_path, capsys):
+    """--caps with an unknown group or a bad value: exit 2 at once, the reason named."""
+    for caps, message in ((['shoulders:0'], "unknown muscle group 'shoulders'"),
+                          (['scapular:2'], 'must be in [0, 1]'),
+                          (['scapular'], "is not 'group:value'")):
+        assert static_dynamic.main(['--caps', *caps, '--out', str(tmp_path)]) == 2
+        assert message in capsys.readouterr().err
+    assert not (tmp_path / 'report.md').exists()
 
 
 def test_each_shipped_report_is_its_configurations_default_folder():

@@ -386,6 +386,18 @@ class StrengthEnvelope:
                     for k in order if self.vertices[k] is not None]
 
 
+def parse_caps(entries):
+    """Return {group: cap} from ['group:cap', ...]; raise AllocatorInputError if malformed."""
+    caps = {}
+    for entry in entries:
+        group, _, value = str(entry).partition(':')
+        try:
+            caps[group.strip()] = float(value)
+        except ValueError:
+            raise AllocatorInputError(f"cap {entry!r} is not 'group:value'") from None
+    return caps
+
+
 class MuscleAllocator:
     """Load sharing for one static model, variant, tolerance and set of caps."""
 

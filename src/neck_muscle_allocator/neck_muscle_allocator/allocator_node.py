@@ -36,19 +36,6 @@ STATUS_CODES = {allocator.STATUS_OK: MuscleActivations.STATUS_OK,
                 allocator.STATUS_SOLVER_ERROR: MuscleActivations.STATUS_SOLVER_ERROR}
 
 
-def parse_caps(entries):
-    """Return {group: cap} from ['group:cap', ...]; raise AllocatorInputError if malformed."""
-    caps = {}
-    for entry in entries:
-        group, _, value = str(entry).partition(':')
-        try:
-            caps[group.strip()] = float(value)
-        except ValueError:
-            raise allocator.AllocatorInputError(
-                f"cap {entry!r} is not 'group:value'") from None
-    return caps
-
-
 class AllocatorNode(Node):
     """Thin ROS wrapper around MuscleAllocator."""
 
@@ -137,7 +124,7 @@ class AllocatorNode(Node):
 
     def _make_solver(self, overrides):
         values = self._settings(overrides)
-        caps = parse_caps([c for c in values['caps'] if c])
+        caps = allocator.parse_caps([c for c in values['caps'] if c])
         solver = allocator.MuscleAllocator(self.model, values['variant'], values['tolerance'],
                                            caps, values['solver'])
         solver.warm_up(self.get_parameter('warm_up_loads').value)
