@@ -168,10 +168,12 @@ def write(rows, out):
                      + ' | '.join(cells) + f' | {"yes" if r["mvc_in_range"] else "no"} |')
     lines += ['', 'Band: each equilibrium row of the static model within that fraction of '
               '|M_des| (the paper: 1 %, "insensitive between 0.5 and 2 %"). The residual it '
-              'allows (about 1 N m per row at MVC) rotates the soft upper joints (C1-C0 flexes '
-              '13.7 deg at 1 N m, Panjabi 2001) several degrees in the dynamic model; a '
-              'tighter band removes most of that deviation but also the strength the band '
-              'lends, so MVC leaves the experimental ranges. Disc laws (study rows, not the '
+              'allows (about 1 N m per row at MVC) rotates the soft upper joints (at 1 N m '
+              'C0-C1 rotates 7.2 deg in flexion and 20.2 in extension, Panjabi 2001) several '
+              'degrees in the dynamic model; a '
+              'tighter band lowers the largest deviation, not the mean, and takes away the '
+              'strength the band lends, so MVC leaves the experimental ranges. Disc laws '
+              '(study rows, not the '
               "model): the static model treats the joints' translations as rigid (de Bruijn "
               "2016 section 5); the dynamic model's discs follow Table 1 (62, 50, 73 N/mm, "
               'Moroney et al. 1988, tested with at most 73.6 N of compression), so the '
