@@ -112,8 +112,8 @@ FOLLOWER_NOTE = ('curved path: via points where the neutral line crosses the mid
                  'Vasavada 2012, J Biomech 45:400)')
 # The thoracic inlet: Baker 2021 (Global Spine J 13(3):705, doi:10.1177/21925682211005730),
 # CT of 65 adults: thoracic inlet distance (centre of the T1 upper endplate to the upper end
-# of the sternum) 66.1 mm, SD 6.6. HYOID's (thoracic_inlet) is 50.3 mm, 2.4 SD short: its
-# manubrium sits too close to the spine, and with it the origins of the muscles on the
+# of the sternum) 66.1 mm, SD 6.6. HYOID's (Anatomy._thoracic_inlet) is 50.3 mm, 2.4 SD short:
+# its manubrium sits too close to the spine, and with it the origins of the muscles on the
 # manubrium and the medial clavicle (which moves with the manubrium at the sternoclavicular
 # joint). Those origins are moved along the inlet line to Baker's mean.
 INLET_DISTANCE = 0.0661  # [m] Baker 2021, mean

@@ -232,6 +232,32 @@ def test_disc_joint_centres_follow_the_stated_rule():
     assert [float(rows['C2_C1'][a]) for a in 'xyz'] == [0.0, 0.0, 0.0]  # HYOID's
 
 
+def test_thoracic_inlet_origins_sit_at_bakers_mean_distance():
+    """
+    The inlet (T1 endplate to sternum) is 50.3 mm in HYOID; the manubrial origins move to 66.1.
+
+    The sternocleidomastoid's, sternohyoid's and sternothyroid's T1 points are HYOID's plus
+    one shift along the inlet line; other T1 points (trapezius, scalenes) are HYOID's.
+    """
+    anatomy = segmentation.Anatomy()
+    endplate, sternum = anatomy.inlet
+    assert np.linalg.norm(sternum - endplate) == pytest.approx(0.0503, abs=5e-4)
+    moved = sternum + anatomy.inlet_shift
+    assert np.linalg.norm(moved - endplate) == pytest.approx(segmentation.INLET_DISTANCE)
+    assert anatomy.inlet_shift[0] > 0.01 and anatomy.inlet_shift[2] < 0  # forward, down
+    raw = {}
+    for row in model_builder.read_table(segmentation.DATA_DIR / 'hyoid_muscle_points.csv',
+                                        ['muscle', 'point', 'body', 'x', 'y', 'z']):
+        raw.setdefault(row['muscle'], []).append(
+            (row['body'], anatomy.origin[row['body']] + [float(row[a]) for a in 'xyz']))
+    for muscle in ('stern_mast', 'cleid_mast', 'Sterno_hyoid', 'SternoThyroid'):
+        for (body, point), (_, original) in zip(anatomy.hyoid_points[muscle], raw[muscle]):
+            expected = original + (anatomy.inlet_shift if body == 'T1' else 0.0)
+            np.testing.assert_allclose(point, expected, atol=1e-12)
+    for (_, point), (_, original) in zip(anatomy.hyoid_points['trap_cl'], raw['trap_cl']):
+        np.testing.assert_allclose(point, original, atol=1e-12)
+
+
 @pytest.mark.parametrize('edit, message', [
     ((',C5,C4,', ',C5,C9,'), r'row 4 \(C5_C4\): not a joint of the chain'),
     ((',C5,C4,0.004505,', ',C5,C4,nan_x,'), r'row 4 \(C5_C4\): x, y, z must be numbers'),
