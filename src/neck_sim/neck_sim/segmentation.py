@@ -955,7 +955,12 @@ def main(argv=None):
     parser.add_argument('--data-dir', default=str(DATA_DIR))
     args = parser.parse_args(argv)
     stale = []
-    for name, text in render_tables(args.data_dir).items():
+    try:  # every table is rendered before any is written: an error leaves them all as they are
+        tables = render_tables(args.data_dir)
+    except (ModelDataError, OSError, ValueError) as error:
+        print(f'segmentation: {error}', file=sys.stderr)
+        return 2
+    for name, text in tables.items():
         path = pathlib.Path(args.data_dir) / name
         if args.check:
             if not path.is_file() or path.read_text() != text:

@@ -258,6 +258,17 @@ def test_thoracic_inlet_origins_sit_at_bakers_mean_distance():
         np.testing.assert_allclose(point, original, atol=1e-12)
 
 
+def test_generator_refuses_a_missing_mesh_and_writes_nothing(tmp_path, capsys):
+    """A data folder without the rib-cage mesh: exit 2, the file named, no table rewritten."""
+    data = tmp_path / 'data'
+    shutil.copytree(segmentation.DATA_DIR, data)
+    (data / 'meshes' / 'ribcage.stl').unlink()
+    before = {p.name: p.read_bytes() for p in data.iterdir() if p.is_file()}
+    assert segmentation.main(['--data-dir', str(data)]) == 2
+    assert 'ribcage.stl' in capsys.readouterr().err
+    assert {p.name: p.read_bytes() for p in data.iterdir() if p.is_file()} == before
+
+
 @pytest.mark.parametrize('edit, message', [
     ((',C5,C4,', ',C5,C9,'), r'row 4 \(C5_C4\): not a joint of the chain'),
     ((',C5,C4,0.004505,', ',C5,C4,nan_x,'), r'row 4 \(C5_C4\): x, y, z must be numbers'),
