@@ -284,22 +284,21 @@ def main(argv=None):
     if args.caps and not args.out:
         parser.error('--caps needs --out (the shipped reports are without caps)')
     args.out = args.out or str(default_report_folder(args.static_model, args.fixture))
-    from neck_muscle_allocator.allocator import (AllocatorInputError, MuscleAllocator,
-                                                 parse_caps)
+    from neck_muscle_allocator.allocator import AllocatorInputError, parse_caps
     from neck_muscle_allocator.static_model import (STATIC_MODEL_FILES, StaticModel,
                                                     StaticModelError)
     try:
         caps = parse_caps(args.caps)
         protocol = load_protocol(args.protocol)
         static_model = StaticModel.load(STATIC_MODEL_FILES[args.static_model])
-        if caps:  # unknown groups or bad values refused before the run
-            MuscleAllocator(static_model, protocol.variant, caps=caps)
+        started = time.monotonic()
+        # Unknown groups or bad caps are refused by the allocators run_protocol builds
+        # first, before the simulation starts.
+        results, traces = run_protocol(protocol, static_model, fixture=args.fixture,
+                                       caps=caps or None)
     except (ProtocolError, StaticModelError, AllocatorInputError) as error:
         print(f'static_dynamic: {error}', file=sys.stderr)
         return 2
-    started = time.monotonic()
-    results, traces = run_protocol(protocol, static_model, fixture=args.fixture,
-                                   caps=caps or None)
     title = f'Static vs dynamic: {protocol.name}' + (
         f' (caps {", ".join(f"{g}:{c:g}" for g, c in caps.items())})' if caps else '')
     largest, mean = write_report(results, traces, args.out, title, args.static_model,

@@ -582,7 +582,7 @@ def segment_pcsa(anatomy, strength_rule=DEFAULT_STRENGTH_RULE):
             source = f'{VIVAPLUS_SOURCE} {" + ".join(names)}: total shared by {counts[muscle]}'
         if muscle in PATH_NOTES:
             source += f'; {PATH_NOTES[muscle]}'
-        if muscle in ('sternocleidomastoid', 'sternohyoid', 'sternothyroid'):
+        if rule[0] == 'hyoid' and rule[1] in INLET_MUSCLES:
             endplate, sternum = anatomy.inlet
             source += '; ' + INLET_NOTE.format(
                 shift=1e3 * np.linalg.norm(anatomy.inlet_shift),
@@ -741,7 +741,7 @@ def chancey_offsets(path=CHANCEY_TABLE):
     return offsets
 
 
-def upper_joint_centres(anatomy):
+def upper_joint_centres(anatomy, offsets=None):
     """
     Return {'C2_C1': point, 'C1_skull': point} [m, T1 frame]: the upper joints' centres.
 
@@ -753,7 +753,7 @@ def upper_joint_centres(anatomy):
     flexion at 2.6 deg at 1 N m against Panjabi's 12.3), so it is not used.
     """
     seat = anatomy.mark('C1', 'sup_facet')[1] * [1.0, 0.0, 1.0]
-    forward, up = chancey_offsets()['C1_skull']
+    forward, up = (offsets or chancey_offsets())['C1_skull']
     return {'C2_C1': anatomy.origin['C1'], 'C1_skull': seat + [forward, 0.0, up]}
 
 
@@ -779,7 +779,7 @@ def joint_centre_rows(anatomy):
     """
     anterior, superior = anderst_mean_offset()
     upper_offsets = chancey_offsets()
-    upper_centres = upper_joint_centres(anatomy)
+    upper_centres = upper_joint_centres(anatomy, upper_offsets)
     rows = []
     for lower, upper in zip(CHAIN, CHAIN[1:]):
         joint = f'{lower}_{upper}'
