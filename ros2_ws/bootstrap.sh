@@ -86,6 +86,10 @@ if ! stamp_ok colcon "${BUILD_HASH}" || [[ ! -f "${WS_DIR}/install/setup.bash" ]
   (cd "${WS_DIR}" && COLCON_DEFAULTS_FILE="${WS_DIR}/colcon_defaults.yaml" \
     colcon build --base-paths "${REPO_DIR}/src" \
     --cmake-args "-DPython3_EXECUTABLE=${VPY}" -DBUILD_TESTING=OFF 1>&2)
+  # The allocator's compiled fast path: compiled into the install tree's cache now, not by
+  # the first node that needs it.
+  # shellcheck source=/dev/null
+  (source "${WS_DIR}/env.sh" && "${VPY}" -m neck_muscle_allocator.newton_kernel 1>&2)
   write_stamp colcon "${BUILD_HASH}"
 else
   log "workspace build up to date"

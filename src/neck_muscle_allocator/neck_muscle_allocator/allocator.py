@@ -24,7 +24,8 @@ The QP is set up once (Hessian, constraint matrix, bounds) and each new load onl
 constraint bounds, warm-started from the previous solution or from that of the most similar
 load solved before (SolutionMemory; MuscleAllocator.warm_up fills it). The fast path
 (BandedSeparableQP, a semismooth Newton method on the 21-variable dual) exploits the diagonal
-Hessian; the active-set solver daqp solves whatever the fast path does not certify, then
+Hessian, its iteration compiled with numba (newton_kernel; without numba the numpy
+reference, solve_reference, runs the same steps); the active-set solver daqp solves whatever the fast path does not certify, then
 proxsuite, then clarabel (through qpsolvers) the rare case neither can; proxsuite is the
 reference in the tests and benchmarks.
 """
@@ -43,7 +44,8 @@ from scipy.linalg import cho_factor
 from scipy.linalg.lapack import dgesv as _general_solve, dpotrs as _cholesky_solve
 from scipy.optimize import linprog
 
-from neck_muscle_allocator.static_model import SCAPULAR_GROUPS  # noqa: I100
+from neck_muscle_allocator import newton_kernel  # noqa: I100
+from neck_muscle_allocator.static_model import SCAPULAR_GROUPS
 from neck_sim import interface
 
 VARIANTS = {'full': None, 't1c7': slice(0, 3)}
@@ -67,6 +69,9 @@ LP_TIME_LIMIT = 1.0
 # Shares of the unconstrained metric tried in turn by BandedSeparableQP when a Newton step's
 # line search stalls (see solve); 0.1 lets it leave points where no muscle is free.
 REGULARIZATION = (1e-9, 1e-3, 0.1)
+_REGULARIZATION = np.array(REGULARIZATION)
+# Step lengths of the fast path's backtracking line search: 1, 1/2, ... while above 1e-3.
+LINE_SEARCH_STEPS = 0.5 ** np.arange(10)
 # Load fractions of the fast path's last attempt, from zero multipliers (see _solve_fast).
 CONTINUATION = (0.5, 1.0)
 # The fast path's memory of solved loads (SolutionMemory): entries kept, and how many of the
@@ -190,13 +195,21 @@ class BandedSeparableQP:
     convergence test.
     """
 
-    def __init__(self, hessian_diagonal, linear, matrix, upper, rho=10.0):
+    def __init__(self, hessian_diagonal, linear, matrix, upper, rho=10.0,
+                 compiled=None):
         """
         Store the fixed data (h, g, A, c); the band (l, u) is given to each solve.
 
         rho [N m per multiplier unit] only weighs the multipliers against the row residuals
         in F; 10 took the fewest iterations on the neck problem (0.1 ... 1000 tried).
+        compiled: run the numba iteration (default: whenever numba is importable).
         """
+        self.compiled = newton_kernel.available() if compiled is None else bool(compiled)
+        if self.compiled and not newton_kernel.available():
+            raise ValueError('the compiled Newton iteration needs numba')
+        matrix = np.ascontiguousarray(matrix, dtype=float)
+        hessian_diagonal = np.ascontiguousarray(hessian_diagonal, dtype=float)
+        upper = np.ascontiguousarray(upper, dtype=float)
         self.h, self.a, self.c = hessian_diagonal, matrix, upper
         self.rho = rho
         self.lam = np.zeros(matrix.shape[0])
@@ -210,6 +223,7 @@ class BandedSeparableQP:
         # x(lam) before clipping is H^-1 (A^T lam - g): A^T with H^-1 folded in (g's share
         # is kept with g, see the property).
         self._scaled_a_transpose = self.a_transpose * self.inverse_h[:, None]
+        self._scaled_a = np.ascontiguousarray(self._scaled_a_transpose.T)
         self.g = linear
 
     @property
@@ -266,7 +280,27 @@ class BandedSeparableQP:
         return w - np.minimum(np.maximum(w - self.rho * lam, lower), upper), w, x
 
     def solve(self, lower, upper, tol=SOLVER_TOLERANCE, max_iter=50):
-        """Return x (or None) for the band [lower, upper], warm-started from the last solve."""
+        """
+        Return x (or None) for the band [lower, upper], warm-started from the last solve.
+
+        The compiled iteration (newton_kernel) when numba is there, else solve_reference:
+        the same algorithm.
+        """
+        if not self.compiled:
+            return self.solve_reference(lower, upper, tol, max_iter)
+        x, lam, iterations, converged = newton_kernel.newton(
+            self.lam, self.a_transpose, self._scaled_a, self._scaled_a_transpose,
+            self._scaled_g, self.c, self.full_metric, self.rho, _REGULARIZATION,
+            LINE_SEARCH_STEPS,
+            np.ascontiguousarray(lower, dtype=float), np.ascontiguousarray(upper, dtype=float),
+            tol, max_iter)
+        if not converged:
+            return None
+        self.lam, self.iterations = lam, iterations
+        return x
+
+    def solve_reference(self, lower, upper, tol=SOLVER_TOLERANCE, max_iter=50):
+        """Return x (or None) as solve does, in numpy (the reference of the compiled one)."""
         lam = self.lam.copy()
         f, w, x = self.residual(lam, lower, upper)
         merit = f @ f

@@ -2,7 +2,7 @@
 
 import dataclasses
 
-from neck_muscle_allocator import allocator
+from neck_muscle_allocator import allocator, newton_kernel
 from neck_muscle_allocator.allocator import AllocatorInputError, MuscleAllocator
 from neck_muscle_allocator.static_model import StaticModel
 import numpy as np
@@ -114,6 +114,43 @@ def test_fast_path_settles_random_loads_unaided(name):
         assert answer.cost == pytest.approx(reference.allocate(load[:3], load[3:]).cost,
                                             rel=1e-5)
         solved += 1
+
+
+@pytest.mark.skipif(not newton_kernel.available(), reason='numba is not installed')
+def test_compiled_newton_iteration_equals_the_numpy_reference(model):
+    """
+    The compiled fast path (newton_kernel) takes the numpy reference's steps.
+
+    From the same start on the same bands (loads within, at and far beyond the strength, the
+    last one overflowing): the same convergence, iteration count and multipliers (to
+    rounding), and None where the reference fails.
+    """
+    solver = MuscleAllocator(model, 'full')
+    fast = solver.fast
+    assert fast.compiled
+    rng = np.random.default_rng(3)
+    loads = [rng.normal(size=6) * [100, 100, 30, 3, 3, 3] for _ in range(40)]
+    limit = solver.max_scale(loads[0])
+    loads += [loads[0] * limit * 0.999, loads[0] * limit * 3.0, loads[0] * 1e200]
+    outcomes = set()
+    for load in loads:
+        lower, upper = solver._band(load)
+        start = fast.unbounded_multipliers(lower, upper) if np.isfinite(load).all() else 0.0
+        results = []
+        for compiled in (True, False):
+            fast.lam = np.full(len(lower), 0.0) + start
+            fast.compiled = compiled
+            with np.errstate(over='ignore', invalid='ignore'):
+                x = fast.solve(lower, upper)
+            results.append((x, fast.lam.copy(), fast.iterations))
+        (x_c, lam_c, it_c), (x_r, lam_r, it_r) = results
+        assert (x_c is None) == (x_r is None), load
+        outcomes.add(x_c is None)
+        if x_c is not None:
+            assert it_c == it_r
+            np.testing.assert_allclose(lam_c, lam_r, rtol=1e-8, atol=1e-10)
+            np.testing.assert_allclose(x_c, x_r, rtol=0, atol=1e-10)
+    assert outcomes == {True, False}  # both converged and failed solves were compared
 
 
 def test_solution_memory_is_a_ring_that_returns_the_nearest():
