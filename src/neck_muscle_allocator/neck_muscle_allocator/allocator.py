@@ -25,9 +25,9 @@ constraint bounds, warm-started from the previous solution or from that of the m
 load solved before (SolutionMemory; MuscleAllocator.warm_up fills it). The fast path
 (BandedSeparableQP, a semismooth Newton method on the 21-variable dual) exploits the diagonal
 Hessian, its iteration compiled with numba (newton_kernel; without numba the numpy
-reference, solve_reference, runs the same steps); the active-set solver daqp solves whatever the fast path does not certify, then
-proxsuite, then clarabel (through qpsolvers) the rare case neither can; proxsuite is the
-reference in the tests and benchmarks.
+reference, solve_reference, runs the same steps); the active-set solver daqp solves whatever
+the fast path does not certify, then proxsuite, then clarabel (through qpsolvers) the rare
+case neither can; proxsuite is the reference in the tests and benchmarks.
 """
 
 import dataclasses
