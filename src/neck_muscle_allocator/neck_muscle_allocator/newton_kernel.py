@@ -10,15 +10,20 @@ few microseconds each, and a hard random load took 20-50 iterations (5-15 ms); h
 iteration costs what its arithmetic costs. The free-muscle metric A diag(free / h) A^T is
 summed over the free muscles only (usually 30-90 of 258).
 
-`available()` says whether numba is importable; without it the allocator runs the numpy
-reference (the answers are the same, only slower).
+`available()` says whether numba is importable; without it, or with the environment
+variable NECK_NEWTON_KERNEL=0 (for a comparison in the same install), the allocator runs the
+numpy reference (the answers are the same, only slower).
 """
+
+import os
 
 import numpy as np
 
 try:
     import numba
 except ImportError:  # the numpy reference then runs instead
+    numba = None
+if os.environ.get('NECK_NEWTON_KERNEL', '1') == '0':
     numba = None
 
 
