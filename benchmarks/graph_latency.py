@@ -26,7 +26,9 @@ With --overload it runs the overload table instead, with a recorder taking the l
 answers into a bag: slowly varying loads at 100, 1000 and 5000 loads/s for
 --overload-seconds each (then 10 s for late answers), per rate: sent, solved, skipped
 (counted, keep_latest), unanswered, and how many loads and answers the bag holds; then
-flexion loads of 1e4, 1e6, 1e30 and 1e200 N one at a time with their status and round trip.
+flexion loads of 1e4, 1e6, 1e30 and 1e200 N one at a time with their status and round trip;
+and what the nodes themselves reported lost (the allocator's loads that never reached it,
+the recorder's messages that never reached the bag: gaps in the sender's sequence numbers).
 Usage:
 
     python benchmarks/graph_latency.py [--static-model paper|atlas] [--count 100]
@@ -309,6 +311,17 @@ def overload(args):
             client.close()
         for process in reversed(processes):
             process.stop()
+    import json
+    import re
+    reported = {}  # what the nodes themselves said was lost (never silent)
+    for process in processes:
+        found = re.search(r'(\d+) loads lost before they arrived', process.output)
+        if found:
+            reported['lost before the allocator'] = int(found.group(1))
+        found = re.search(r'recorder: missed (\{.*?\})', process.output)
+        if found:
+            for topic, missed in json.loads(found.group(1)).items():
+                reported[f'missed by the bag on {topic}'] = missed
     in_bag = {'/neck/desired_head_load': set(), '/neck/muscle_activations': set()}
     for topic, _, message in bag_tools.read_messages(bag, topics=list(in_bag)):
         in_bag[topic].add(message.header.stamp.sec * 10 ** 9 + message.header.stamp.nanosec)
@@ -321,6 +334,8 @@ def overload(args):
         print(f'{rate:7d} {len(stamps):6d} {answered:8d} {answered - skipped:7d} '
               f'{skipped:7d} {len(stamps) - answered:10d} {loads_in_bag:12d} '
               f'{answers_in_bag:14d}')
+    print('reported by the nodes (all rates): '
+          + (', '.join(f'{key} {value}' for key, value in reported.items()) or 'no loss'))
     names = {0: 'OK', 1: 'INFEASIBLE', 2: 'INVALID_INPUT', 3: 'SOLVER_ERROR', 4: 'SKIPPED'}
     for magnitude, answer in absurd:
         if answer is None:

@@ -124,6 +124,47 @@ def test_stop_while_publishing_keeps_an_unbroken_prefix(domain_id, probe, tmp_pa
         assert values == list(range(len(values))), f'gap in {topic}'
 
 
+def test_messages_a_publisher_overwrote_are_counted_as_missed(domain_id, probe, tmp_path):
+    """
+    A publisher whose shallow history overwrites what the recorder has not taken yet.
+
+    The recorder is held (SIGSTOP) while 200 messages go to a depth-2 history, so that most
+    of them are overwritten before it can take them: they are not in the bag, and the
+    recorder says so, its count of missed messages plus the ones it recorded being exactly
+    what was published.
+    """
+    import os
+    import time
+    count = 201
+    shallow = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2,
+                         reliability=ReliabilityPolicy.RELIABLE)
+    name = '/neck/muscle_activations'
+    bag_path = tmp_path / 'bag'
+    recorder = start_recorder(domain_id, bag_path, 'sqlite3')
+    publisher = probe.node.create_publisher(MuscleActivations, name, shallow)
+    probe.wait_for_subscribers(publisher)
+    # The first message acknowledged before the others: gaps are counted between received
+    # messages, so one overwritten before the recorder's first arrival could not be seen.
+    publisher.publish(make_message(MuscleActivations, 0))
+    assert publisher.wait_for_all_acked(timeout=Duration(seconds=30))
+    os.kill(recorder.process.pid, signal.SIGSTOP)
+    try:
+        for sequence in range(1, count):
+            publisher.publish(make_message(MuscleActivations, sequence))
+        time.sleep(0.2)
+    finally:
+        os.kill(recorder.process.pid, signal.SIGCONT)
+    assert publisher.wait_for_all_acked(timeout=Duration(seconds=30))  # the last one is in
+    assert recorder.stop(signal.SIGINT) == 0, recorder.output
+    recorded = recorded_counts(recorder)[name]
+    match = recorder.wait_for_line(r'recorder: missed (\{.*?\})')
+    missed = json.loads(match.group(1))[name]
+    assert missed > 100  # the held recorder took at most the history's depth and a few
+    assert bag_tools.topic_counts(bag_path)[name] == recorded
+    assert recorded + missed == count
+    assert 'never delivered, not in the bag' in recorder.output  # warned when it happened
+
+
 def test_corrupt_or_missing_bag_gives_clear_error(tmp_path):
     """Reading a bag that does not exist, or is garbage, raises BagError naming the path."""
     with pytest.raises(bag_tools.BagError, match='cannot open bag'):

@@ -14,6 +14,10 @@ such a bag readable. A storage error (disk full) is reported at once as a line
 node exits 1 at the end. SIGINT and SIGTERM do not kill the node at once: it stops taking new
 work, drains every message already delivered to it (at most DRAIN_MAX_S), closes the bag and
 prints the per-topic counts as one line `recorder: recorded {...}` for tests and reports.
+Messages a publisher sent but overwrote in its history before they were delivered (a
+KEEP_LAST publisher faster than the recording) are not in the bag; they are found as gaps in
+its sequence numbers (while one publisher per topic is matched), warned of at the first and
+counted in a line `recorder: missed {...}` at the end.
 """
 
 import collections
@@ -28,7 +32,8 @@ from neck_bringup.ros2cli import interface_class
 from neck_msgs.msg import RecorderStatus
 from neck_sim import interface
 from neck_sim.node_support import (DuplicateNodeError, end_without_teardown, exit_code_of,
-                                   EXIT_DUPLICATE, init_with_stop_flag, refuse_duplicate_name)
+                                   EXIT_DUPLICATE, init_with_stop_flag, refuse_duplicate_name,
+                                   SequenceGaps)
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 import rclpy
 from rclpy.clock import Clock, ClockType
@@ -101,6 +106,9 @@ class Recorder(Node):
         self.bag = BagWriter(output, storage=storage, flush_period=flush_period)
         self.get_logger().info(f'recording into {output} ({storage})')
         self.lost = collections.Counter()
+        # Messages published but never delivered (gaps in a publisher's sequence numbers):
+        # not in the bag, and said so (a warning at the first, the count at the end).
+        self.gaps = collections.defaultdict(SequenceGaps)
         self._error_reported = False
         self._types = {}
         self._recorded_topics = {}
@@ -139,7 +147,8 @@ class Recorder(Node):
             qos = QoSProfile(history=HistoryPolicy.KEEP_ALL,
                              reliability=ReliabilityPolicy.RELIABLE)
         self._recorded_topics[topic] = self.create_subscription(
-            cls, topic, lambda data, t=topic: self._on_message(t, data), qos, raw=True)
+            cls, topic, lambda data, info, t=topic: self._on_message(t, data, info), qos,
+            raw=True)
 
     def _discover(self):
         for topic, types in self.get_topic_names_and_types():
@@ -155,8 +164,21 @@ class Recorder(Node):
             except (ImportError, AttributeError, ValueError) as error:
                 self.get_logger().warning(f'cannot record {topic}: {error}')
 
-    def _on_message(self, topic, data):
+    def missed(self):
+        """Return {topic: messages published but never delivered} (nonzero ones)."""
+        return {topic: gaps.missed for topic, gaps in self.gaps.items() if gaps.missed}
+
+    def _on_message(self, topic, data, info=None):
         stamp = self._now_ns()
+        gaps = self.gaps[topic]
+        before = gaps.missed
+        if info is not None and gaps.observe(info.get('publication_sequence_number'),
+                                             self._recorded_topics[topic].get_publisher_count()):
+            if before == 0:
+                self.get_logger().warning(
+                    f'{topic}: messages published but never delivered, not in the bag (gaps '
+                    "in the publisher's sequence numbers: its history overwrote them); the "
+                    'count is printed at the end')
         try:
             if not self.bag.has_topic(topic):
                 self.bag.add_topic(topic, self._types[topic], self._offered_qos(topic))
@@ -266,6 +288,10 @@ def run_recording_node(node_class, args=None):
         print('recorder: recorded ' + json.dumps(counts, sort_keys=True), flush=True)
         if node.lost:
             print('recorder: lost ' + json.dumps(dict(node.lost), sort_keys=True), flush=True)
+        if node.missed():
+            print('recorder: missed ' + json.dumps(node.missed(), sort_keys=True)
+                  + " (published, never delivered: the publishers' histories overwrote them)",
+                  flush=True)
         if hasattr(node, 'report'):
             node.report()
         if failure is not None:

@@ -22,7 +22,8 @@ from neck_muscle_allocator import allocator
 from neck_muscle_allocator.static_model import STATIC_MODEL_FILE, StaticModel
 from neck_sim import interface
 from neck_sim.node_support import (drain_subscription, LOSSLESS, publish_counts_periodically,
-                                   spin_until_shutdown, vector_to_wrench, wrench_to_vector)
+                                   SequenceGaps, spin_until_shutdown, vector_to_wrench,
+                                   wrench_to_vector)
 import numpy as np
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
@@ -98,8 +99,7 @@ class AllocatorNode(Node):
             self._receive_load, LOSSLESS)
         # Loads lost before they arrived (a sender's history overwrote them unacknowledged):
         # gaps in the DDS publication sequence numbers of the load topic's single publisher.
-        self.lost_loads = 0
-        self._last_sequence = None
+        self.load_gaps = SequenceGaps()
         # The side node takes this node's namespace (a `__ns` remap moves both) and its name
         # plus '_mvc'; it ignores the command line's other remaps, which name this node.
         self.mvc_node = rclpy.create_node(f'{self.get_name()}_mvc',
@@ -174,20 +174,17 @@ class AllocatorNode(Node):
             self._take_load(msg)
 
     def _count_gap(self, sequence):
-        # rclpy gives the sequence number but not the publisher: attribute gaps only while one
-        # publisher is matched; a new publisher (its numbers restart) resets the count.
-        if sequence is None or self.load_subscription.get_publisher_count() != 1:
-            self._last_sequence = None
-            return
-        if self._last_sequence is not None and sequence > self._last_sequence + 1:
-            lost = sequence - self._last_sequence - 1
-            before = self.lost_loads
-            self.lost_loads += lost
+        before = self.lost_loads
+        if self.load_gaps.observe(sequence, self.load_subscription.get_publisher_count()):
             if before == 0 or self.lost_loads // 1000 > before // 1000:
                 self.get_logger().warning(
                     f'{self.lost_loads} loads lost before they reached the allocator (gaps in '
                     "the publisher's sequence numbers: its history overwrote them)")
-        self._last_sequence = sequence
+
+    @property
+    def lost_loads(self):
+        """Return how many loads were published but never reached this node."""
+        return self.load_gaps.missed
 
     def _take_load(self, msg):
         with self._wake:

@@ -217,6 +217,40 @@ def drain_subscription(subscription, handle, limit=DRAIN_LIMIT):
     return taken
 
 
+class SequenceGaps:
+    """
+    Messages a subscription never received: gaps in the publication sequence numbers.
+
+    A reliable publisher with a KEEP_LAST history overwrites samples its readers have not
+    acknowledged yet when it publishes faster than they take them; those never arrive, and
+    nothing else says so. rclpy gives each message's publication sequence number but not its
+    publisher, so gaps are attributed only while exactly one publisher is matched; a new
+    publisher (its numbers restart) resets the reference.
+    """
+
+    def __init__(self):
+        """Start with nothing missed."""
+        self.missed = 0
+        self._last = None
+
+    def observe(self, sequence, publishers):
+        """
+        Take one received message's sequence number; return how many before it were missed.
+
+        sequence: info['publication_sequence_number'] (None if unknown); publishers: how
+        many publishers the subscription matches now.
+        """
+        if sequence is None or publishers != 1:
+            self._last = None
+            return 0
+        missed = 0
+        if self._last is not None and sequence > self._last + 1:
+            missed = sequence - self._last - 1
+            self.missed += missed
+        self._last = sequence
+        return missed
+
+
 class SideSpinner:
     """
     A node of the process spun by its own SingleThreadedExecutor in a thread of its own.
