@@ -35,8 +35,14 @@ def available():
 def _jit(function):
     if numba is None:
         return function
-    # cache=True: compiled once per machine (about 2 s), then loaded from __pycache__.
-    return numba.njit(cache=True, nogil=True)(function)
+    # cache=True: compiled once (about 6 s), then loaded from __pycache__ next to this file
+    # or numba's user cache directory. Where neither can be written (a read-only install and
+    # home), numba refuses to cache: then compiled in each process instead, at its first
+    # solve.
+    try:
+        return numba.njit(cache=True, nogil=True)(function)
+    except RuntimeError:
+        return numba.njit(nogil=True)(function)
 
 
 @_jit

@@ -395,3 +395,26 @@ def test_unknown_frames_are_refused_with_a_short_reason(frame):
     with pytest.raises(AllocatorInputError, match='is not one of head_cog, t1') as error:
         allocator.load_at_head_cog(np.zeros(6), frame, np.zeros(3))
     assert len(str(error.value)) < 200
+
+
+@pytest.mark.skipif(not newton_kernel.available(), reason='numba is not installed')
+def test_kernel_compiles_without_a_writable_cache(monkeypatch):
+    """Where numba cannot cache (no writable location), the kernel is compiled uncached."""
+    import numba
+    calls = []
+    real_njit = numba.njit
+
+    def njit(**options):
+        calls.append(options.get('cache', False))
+        if options.get('cache'):
+            raise RuntimeError('cannot cache function: no locator available')
+        return real_njit(**options)
+
+    monkeypatch.setattr(numba, 'njit', njit)
+
+    def add(a, b):
+        return a + b
+
+    compiled = newton_kernel._jit(add)
+    assert calls == [True, False]
+    assert compiled(2.0, 3.0) == 5.0
