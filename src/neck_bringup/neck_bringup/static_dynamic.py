@@ -49,18 +49,20 @@ def run_protocol(protocol, static_model, variant=None, progress=print, fixture='
     Play `protocol` in the dynamic model; return (results, traces).
 
     results: one dict per step (label, requested, static, dynamic 6-vectors [N, N m],
-    comparison figures, settled, settling_time [s], rotations (8, 3) [deg], skull motion
-    [mm, deg], unstable_modes and softest_dof at neutral, slowest_relaxation_s and
-    slowest_dof of the held neck at the hold's end); fixture: 'rigid' or
-    'vertical_free' (see the module docstring); neck_model: a NeckModel built with that
-    fixture (default: the shipped model); tolerance: the allocator's band (fraction of
-    |M_des| per equilibrium row, the paper's 1 % by default); caps: the allocator's activation
-    caps by muscle group ({'scapular': 0.0}: a study; none by default, as the graph's
-    allocator); traces: {label: (times [s], loads (n, 6))} over each whole hold.
+    comparison figures, neutral (the fixture load if the neck stayed neutral:
+    neck_sim.stability.neutral_fixture_load) and its deviation, settled, settling_time [s],
+    rotations (8, 3) [deg], skull motion [mm, deg], unstable_modes and softest_dof at
+    neutral, slowest_relaxation_s and slowest_dof of the held neck at the hold's end);
+    fixture: 'rigid' or 'vertical_free' (see the module docstring); neck_model: a
+    NeckModel built with that fixture (default: the shipped model); tolerance: the
+    allocator's band (fraction of |M_des| per equilibrium row, the paper's 1 % by default);
+    caps: the allocator's activation caps by muscle group ({'scapular': 0.0}: a study; none
+    by default, as the graph's allocator); traces: {label: (times [s], loads (n, 6))} over
+    each whole hold.
     """
     from neck_muscle_allocator.allocator import DEFAULT_WARM_UP_LOADS, MuscleAllocator
     from neck_sim.simulation import ModelOptions, NeckModel, NeckSimulation
-    from neck_sim.stability import held_relaxation, held_stability
+    from neck_sim.stability import held_relaxation, held_stability, neutral_fixture_load
     allocator = MuscleAllocator(static_model, variant or protocol.variant, tolerance=tolerance,
                                 caps=caps)
     # Warmed up as the allocator node's (its default warm_up_loads): the strength envelope
@@ -113,11 +115,15 @@ def run_protocol(protocol, static_model, variant=None, progress=print, fixture='
             window = np.mean(loads[-10:], axis=0)
             settled = validation.SettledLoad(False, sim.time, step.hold, window)
         figures = validation.compare(requested, static, settled.load)
+        neutral = neutral_fixture_load(neck, answer.activation, fixture)
         relaxation = held_relaxation(neck, answer.activation, sim.data.qpos.copy(), fixture)
         relative = start_rotation.T @ sim.data.xmat[neck.skull_id].reshape(3, 3)
         results.append({
             'label': step.label, 'requested': requested, 'static': static,
             'dynamic': settled.load, 'figures': figures, 'settled': settled.settled,
+            'neutral': neutral,
+            'neutral_deviation': validation.compare(requested, static,
+                                                    neutral)['relative_deviation'],
             'settling_time': settled.settling_time, 'status': answer.status,
             'unstable_modes': stability.unstable_modes, 'softest_dof': stability.softest_dof,
             'slowest_relaxation_s': (float(relaxation.times[0]) if relaxation.times.size
@@ -152,15 +158,19 @@ def write_report(results, traces, out, title, static_model_name, fixture='rigid'
                         + [f'requested_{a}' for a in AXES] + [f'static_{a}' for a in AXES]
                         + [f'dynamic_{a}' for a in AXES]
                         + ['skull_mm', 'skull_deg', 'unstable_modes',
-                           'slowest_relaxation_s'])
+                           'slowest_relaxation_s', 'neutral_deviation']
+                        + [f'neutral_{a}' for a in AXES])
         for r in results:
             writer.writerow([r['label'], int(r['settled']), f'{r["settling_time"]:.3f}',
                              f'{r["figures"]["relative_deviation"]:.5f}']
                             + [f'{v:.4f}' for v in np.concatenate(
                                 [r['requested'], r['static'], r['dynamic']])]
                             + [f'{r["skull_mm"]:.5f}', f'{r["skull_deg"]:.5f}',
-                               r['unstable_modes'], f'{r["slowest_relaxation_s"]:.3f}'])
+                               r['unstable_modes'], f'{r["slowest_relaxation_s"]:.3f}',
+                               f'{r["neutral_deviation"]:.5f}']
+                            + [f'{v:.4f}' for v in r['neutral']])
     deviations = np.array([r['figures']['relative_deviation'] for r in results])
+    neutral = np.array([r['neutral_deviation'] for r in results])
     lines = [f'# {title}', '',
              f'Static model: {static_model_name}. Fixture: {fixture}. Generated by `python -m '
              f'neck_bringup.static_dynamic --static-model {static_model_name} --fixture '
@@ -168,11 +178,14 @@ def write_report(results, traces, out, title, static_model_name, fixture='rigid'
              'steady-state and deviation code as the validator node).', '',
              f'Largest deviation: {100 * np.nanmax(deviations):.1f} %', '',
              f'Mean deviation: {100 * np.nanmean(deviations):.1f} %', '',
+             'If the neck stayed neutral (the dynamic equations at neutral, no deformation): '
+             f'largest deviation {100 * np.nanmax(neutral):.1f} %, mean '
+             f'{100 * np.nanmean(neutral):.1f} %.', '',
              '| step | static along request | dynamic along request | deviation | '
-             'joint-moment deviation | fixture Fz (N) | residual moment (N m) | '
+             'at neutral | joint-moment deviation | fixture Fz (N) | residual moment (N m) | '
              'unstable modes at neutral | settled (s) | slowest relaxation (s) | '
              'skull motion |',
-             '|---|---|---|---|---|---|---|---|---|---|---|']
+             '|---|---|---|---|---|---|---|---|---|---|---|---|']
     for r in results:
         requested = r['requested']
         unit = requested / np.linalg.norm(requested)
@@ -182,13 +195,20 @@ def write_report(results, traces, out, title, static_model_name, fixture='rigid'
                  if load_map is not None else '')
         lines.append(
             f'| {r["label"]} | {unit @ r["static"]:.1f} | {unit @ r["dynamic"]:.1f} | '
-            f'{100 * r["figures"]["relative_deviation"]:.1f} % | {joint} | '
+            f'{100 * r["figures"]["relative_deviation"]:.1f} % | '
+            f'{100 * r["neutral_deviation"]:.1f} % | {joint} | '
             f'{r["dynamic"][2]:.0f} | {residual:.2f} | {r["unstable_modes"]}'
             f'{f" ({softest})" if r["unstable_modes"] else ""} | '
             f'{"yes" if r["settled"] else "no"} '
             f'({r["settling_time"]:.2f}) | {r["slowest_relaxation_s"]:.2f} '
             f'({r["slowest_dof"]}) | {r["skull_mm"]:.4f} mm, {r["skull_deg"]:.4f} deg |')
-    lines += ['', 'Along the request: forces in N, axial rotation in N m. The fixture Fz is the '
+    lines += ['', 'Along the request: forces in N, axial rotation in N m. At neutral: the '
+              'deviation of the load the head would put on the fixture if the neck did not '
+              "deform, from the dynamic model's rotational equations at the neutral posture "
+              "under the step's activations, balanced by the fixture in the least-squares "
+              'sense (neck_sim.stability.neutral_fixture_load): what the two models disagree '
+              'on before any deformation; the rest of the deviation is what the deformation '
+              'adds. The fixture Fz is the '
               "vertical force the held skull puts on the fixture, which the static model's "
               'equations do not contain; the residual moment is |M_dynamic - M_static|. The '
               'joint-moment deviation compares the joint moments the two head loads impose, '

@@ -122,3 +122,28 @@ def test_each_shipped_report_is_its_configurations_default_folder():
         header = (folder / 'report.md').read_text()
         model, fixture = re.search(r'Static model: (\w+)\. Fixture: (\w+)\.', header).groups()
         assert static_dynamic.default_report_folder(model, fixture) == folder
+
+
+def test_at_neutral_the_dynamic_equations_meet_the_request():
+    """
+    The atlas static model balances all 24 rotational rows: at neutral, the dynamic model's.
+
+    With its activations for a load, the fixture load the dynamic model's rotational
+    equations imply at the neutral posture (no deformation) is the request to within a few
+    per cent (the band and the ICR-to-hinge offsets); a sign or frame error would give
+    about 200 %. The deformation is what the steady state adds on top.
+    """
+    from neck_muscle_allocator.allocator import MuscleAllocator
+    from neck_muscle_allocator.static_model import STATIC_MODEL_FILES
+    from neck_sim.simulation import ModelOptions, NeckModel
+    from neck_sim.stability import neutral_fixture_load
+    model = StaticModel.load(STATIC_MODEL_FILES['atlas'])
+    allocator = MuscleAllocator(model, 'full')
+    neck = NeckModel(ModelOptions(fixture='vertical_free'))
+    for direction in ('extension', 'flexion', 'axial_rotation_left'):
+        requested = allocator.unit_direction(direction) * 0.5 * allocator.mvc(direction)[0]
+        answer = allocator.allocate(requested[:3], requested[3:])
+        neutral = neutral_fixture_load(neck, answer.activation, 'vertical_free')
+        assert neutral[2] == 0.0  # the carriage takes no vertical force
+        figures = validation.compare(requested, requested, neutral)
+        assert figures['relative_deviation'] < 0.03, (direction, neutral, requested)

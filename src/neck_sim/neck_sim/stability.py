@@ -134,6 +134,39 @@ def _held_motions(neck, qpos, fixture, scale=1.0):
     return vt[int((singular > 1e-9 * singular[0]).sum()):].T
 
 
+def neutral_fixture_load(neck, activation, fixture='rigid'):
+    """
+    Return the load [N, N m] (6,) the head would put on the fixture if the neck stayed neutral.
+
+    The dynamic model's own version of the static model's equations: the rotational rows of
+    its generalized force at the neutral posture under `activation` (258,) (muscles,
+    passive joints, gravity; the translations left out, as the static model's spherical
+    joints do), balanced in the least-squares sense by a fixture wrench at the head COG in
+    the directions `fixture` holds (the vertical force stays 0 for 'vertical_free'). Set
+    against the request it separates the two sources of a static-vs-dynamic deviation:
+    what the two models' equations disagree on at neutral (moment arms about the joint
+    centres against the ICRs, the band's residuals, an atlas the 21-DOF model does not
+    balance), and what the spine's deformation under the load adds at steady state.
+    """
+    data = mujoco.MjData(neck.model)
+    qpos = neck.model.qpos0.copy()
+    force = generalized_force(neck, data, qpos, activation)[neck.neck_dofs]
+    names = neck.dof_names[neck.neck_dofs]
+    rotations = np.array([name.rsplit('_', 1)[1].startswith('r') for name in names])
+    data.qpos[:] = qpos
+    mujoco.mj_forward(neck.model, data)
+    jacp = np.zeros((3, neck.model.nv))
+    jacr = np.zeros((3, neck.model.nv))
+    mujoco.mj_jacSite(neck.model, data, jacp, jacr, neck.head_cog_site)
+    held = FIXTURE_ROWS[fixture]
+    jacobian = np.vstack([jacp, jacr])[held][:, neck.neck_dofs][:, rotations]
+    # Q + J^T w_skull = 0 on the rotational rows; the head's load on the fixture is -w_skull.
+    reaction = np.linalg.lstsq(jacobian.T, -force[rotations], rcond=None)[0]
+    load = np.zeros(6)
+    load[held] = -reaction
+    return load
+
+
 @dataclasses.dataclass
 class RelaxationResult:
     """Relaxation of the held neck towards its equilibrium (see held_relaxation)."""
