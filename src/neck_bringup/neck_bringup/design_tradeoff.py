@@ -112,11 +112,14 @@ def evaluate(design, protocol, static_models, models, progress=print):
     results, _ = run_protocol(protocol, static, fixture=fixture, neck_model=neck,
                               tolerance=tolerance, progress=None, caps=caps)
     deviation = np.array([r['figures']['relative_deviation'] for r in results])
+    neutral = np.array([r['neutral_deviation'] for r in results])
     mvc = strength(static, tolerance, caps)
     row = {'static_model': name, 'fixture': fixture, 'band_percent': 100 * tolerance,
            'disc_laws': laws,
            'max_deviation_percent': 100 * float(deviation.max()),
            'mean_deviation_percent': 100 * float(deviation.mean()),
+           'max_neutral_deviation_percent': 100 * float(neutral.max()),
+           'mean_neutral_deviation_percent': 100 * float(neutral.mean()),
            'max_skull_mm': max(r['skull_mm'] for r in results),
            'steps_unstable': sum(r['unstable_modes'] > 0 for r in results),
            'steps_unsettled': sum(not r['settled'] for r in results)}
@@ -152,10 +155,11 @@ def write(rows, out):
              f'81 %, extension 3 %). Experiments (range of study means): {ranges} '
              '(flexion, extension, lateral bending in N; axial rotation in N m).', '',
              '| static model | fixture | band | laws | deviation max / mean | '
+             'at neutral max / mean | '
              'skull motion max | steps with buckling modes | steps not settled in 1 s | '
              'MVC flexion | extension | lateral | axial rotation | MVC in the experimental '
              'ranges |',
-             '|---|---|---|---|---|---|---|---|---|---|---|---|---|']
+             '|---|---|---|---|---|---|---|---|---|---|---|---|---|---|']
     for r in rows:
         cells = [f'{r[f"mvc_{d}"]:.{1 if d.startswith("axial") else 0}f} '
                  f'({r[f"reduction_{d}_percent"]:.0f} %)' for d in MVC_DIRECTIONS]
@@ -163,10 +167,17 @@ def write(rows, out):
         lines.append(f'| {r["static_model"]} | {r["fixture"]} | {r["band_percent"]:g} % | '
                      f'{shear} | {r["max_deviation_percent"]:.1f} / '
                      f'{r["mean_deviation_percent"]:.1f} % | '
+                     f'{r["max_neutral_deviation_percent"]:.1f} / '
+                     f'{r["mean_neutral_deviation_percent"]:.1f} % | '
                      f'{r["max_skull_mm"]:.1f} mm | {r["steps_unstable"]} of 20 | '
                      f'{r["steps_unsettled"]} | '
                      + ' | '.join(cells) + f' | {"yes" if r["mvc_in_range"] else "no"} |')
-    lines += ['', 'Band: each equilibrium row of the static model within that fraction of '
+    lines += ['', "At neutral: the deviation of the fixture load the dynamic model's rotational "
+              "equations imply at the neutral posture under each step's activations (no "
+              'deformation; the column of that name in the static-vs-dynamic reports): what '
+              "the design's static and dynamic equations disagree on before the spine "
+              'deforms.',
+              '', 'Band: each equilibrium row of the static model within that fraction of '
               '|M_des| (the paper: 1 %, "insensitive between 0.5 and 2 %"). The residual it '
               'allows (about 1 N m per row at MVC) rotates the soft upper joints (at 1 N m '
               'C0-C1 rotates 7.2 deg in flexion and 20.2 in extension, Panjabi 2001) several '
