@@ -32,7 +32,7 @@ the recorder's messages that never reached the bag: gaps in the sender's sequenc
 Usage:
 
     python benchmarks/graph_latency.py [--static-model paper|atlas] [--count 100]
-                                       [--load-policy queue|keep_latest]
+                                       [--load-policy queue|keep_latest] [--repeat 1]
                                        [--overload [--overload-seconds 10]]
 """
 
@@ -198,6 +198,9 @@ def main():
     parser.add_argument('--overload', action='store_true',
                         help='run the overload table (100/1000/5000 loads/s, absurd loads)')
     parser.add_argument('--overload-seconds', type=float, default=10.0)
+    parser.add_argument('--repeat', type=int, default=1,
+                        help='runs of the sequences in one graph, each with new random loads '
+                             '(the p99 of one run of 100 loads is its second-worst answer)')
     args = parser.parse_args()
     sys.path.insert(0, str(REPO / 'src' / 'neck_bringup'))
     if args.overload:
@@ -227,30 +230,40 @@ def main():
               'cores: sim alloc client', flush=True)
         everything = []
         meter = CpuMeter(processes)
-        for name, sequence in loads.items():
-            stamps = []
-            meter.start()
-            if name == 'burst':
-                start = time.monotonic()
-                for k, load in enumerate(sequence):
-                    wait_until(start + k / 1000.0)
-                    stamps.append(client.publish(load))
-                client.wait(stamps, 10.0)
-            else:
-                for load in sequence:
-                    stamp = client.publish(load)
-                    client.wait([stamp], 10.0)
-                    stamps.append(stamp)
-            answered = [s for s in stamps if s in client.answers]
-            solved = [s for s in answered if client.answers[s][2] != SKIPPED]
-            trips = [(client.answers[s][0] - s) / 1e6 for s in solved]
-            solves = [1e3 * client.answers[s][1] for s in solved]
-            everything += trips
-            print(f'{name:10s} {len(stamps):6d} {len(answered):8d} '
-                  f'{len(answered) - len(solved):7d} {percentile(trips, 50):8.2f} '
-                  f'{percentile(trips, 99):8.2f} {max(trips, default=float("nan")):8.2f} '
-                  f'{percentile(solves, 50):9.2f} {percentile(solves, 99):9.2f}         '
-                  + ' '.join(f'{c:5.2f}' for c in meter.cores()), flush=True)
+        per_run_p99 = {}
+        for run in range(args.repeat):
+            if run:  # new random loads each run: a load solved before starts at its answer
+                loads = sequences(args.static_model, args.count, seed=1 + run)
+                print(f'run {run + 1} of {args.repeat}', flush=True)
+            for name, sequence in loads.items():
+                stamps = []
+                meter.start()
+                if name == 'burst':
+                    start = time.monotonic()
+                    for k, load in enumerate(sequence):
+                        wait_until(start + k / 1000.0)
+                        stamps.append(client.publish(load))
+                    client.wait(stamps, 10.0)
+                else:
+                    for load in sequence:
+                        stamp = client.publish(load)
+                        client.wait([stamp], 10.0)
+                        stamps.append(stamp)
+                answered = [s for s in stamps if s in client.answers]
+                solved = [s for s in answered if client.answers[s][2] != SKIPPED]
+                trips = [(client.answers[s][0] - s) / 1e6 for s in solved]
+                solves = [1e3 * client.answers[s][1] for s in solved]
+                everything += trips
+                per_run_p99.setdefault(name, []).append(percentile(trips, 99))
+                print(f'{name:10s} {len(stamps):6d} {len(answered):8d} '
+                      f'{len(answered) - len(solved):7d} {percentile(trips, 50):8.2f} '
+                      f'{percentile(trips, 99):8.2f} {max(trips, default=float("nan")):8.2f} '
+                      f'{percentile(solves, 50):9.2f} {percentile(solves, 99):9.2f}         '
+                      + ' '.join(f'{c:5.2f}' for c in meter.cores()), flush=True)
+        if args.repeat > 1:
+            for name, values in per_run_p99.items():
+                print(f'{name:10s} p99 per run: ' + ', '.join(f'{v:.2f}' for v in values)
+                      + ' ms')
         print(f'p99 round trip: {percentile(everything, 99):.2f} ms (all sequences)')
         return 0
     finally:
