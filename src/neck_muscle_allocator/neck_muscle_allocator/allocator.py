@@ -323,13 +323,11 @@ class BandedSeparableQP:
                 step, info = _general_solve(jacobian, -f)[2:]
                 if info != 0:
                     continue  # singular
-                t = 1.0
-                while t > 1e-3:
+                for t in LINE_SEARCH_STEPS:
                     trial = lam + t * step
                     f_t, w_t, x_t = self.residual(trial, lower, upper)
                     if f_t @ f_t < (1.0 - 1e-4 * t) * merit:
                         break
-                    t *= 0.5
                 else:
                     continue
                 break

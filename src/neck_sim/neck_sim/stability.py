@@ -43,6 +43,25 @@ class StabilityResult:
     softest_dof: str  # the DOF with the largest share of the softest mode
 
 
+def _translations(neck):
+    """Return the mask (48,) of the neck DOFs that are translations (the rest rotate)."""
+    return np.array([name.rsplit('_', 1)[1][0] == 't'
+                     for name in neck.dof_names[neck.neck_dofs]])
+
+
+def _held_jacobian(neck, qpos, fixture):
+    """Return the rows of the skull's Jacobian at the head COG (x 48) the fixture holds."""
+    if fixture not in FIXTURE_ROWS:
+        raise ValueError(f'fixture {fixture!r}: expected one of {", ".join(FIXTURE_ROWS)}')
+    data = mujoco.MjData(neck.model)
+    data.qpos[:] = qpos
+    mujoco.mj_forward(neck.model, data)
+    jacp = np.zeros((3, neck.model.nv))
+    jacr = np.zeros((3, neck.model.nv))
+    mujoco.mj_jacSite(neck.model, data, jacp, jacr, neck.head_cog_site)
+    return np.vstack([jacp, jacr])[FIXTURE_ROWS[fixture]][:, neck.neck_dofs]
+
+
 def generalized_force(neck, data, qpos, activation):
     """Return the generalized force [N, N m] on every DOF at rest at `qpos` (nv,)."""
     data.qpos[:] = qpos
@@ -121,15 +140,7 @@ def _held_motions(neck, qpos, fixture, scale=1.0):
 
     In the coordinates q / scale if `scale` (48,) is given.
     """
-    if fixture not in FIXTURE_ROWS:
-        raise ValueError(f'fixture {fixture!r}: expected one of {", ".join(FIXTURE_ROWS)}')
-    data = mujoco.MjData(neck.model)
-    data.qpos[:] = qpos
-    mujoco.mj_forward(neck.model, data)
-    jacp = np.zeros((3, neck.model.nv))
-    jacr = np.zeros((3, neck.model.nv))
-    mujoco.mj_jacSite(neck.model, data, jacp, jacr, neck.head_cog_site)
-    constraint = np.vstack([jacp, jacr])[FIXTURE_ROWS[fixture]][:, neck.neck_dofs] * scale
+    constraint = _held_jacobian(neck, qpos, fixture) * scale
     _, singular, vt = np.linalg.svd(constraint)
     return vt[int((singular > 1e-9 * singular[0]).sum()):].T
 
@@ -148,22 +159,15 @@ def neutral_fixture_load(neck, activation, fixture='rigid'):
     centres against the ICRs, the band's residuals, an atlas the 21-DOF model does not
     balance), and what the spine's deformation under the load adds at steady state.
     """
-    data = mujoco.MjData(neck.model)
-    qpos = neck.model.qpos0.copy()
-    force = generalized_force(neck, data, qpos, activation)[neck.neck_dofs]
-    names = neck.dof_names[neck.neck_dofs]
-    rotations = np.array([name.rsplit('_', 1)[1].startswith('r') for name in names])
-    data.qpos[:] = qpos
-    mujoco.mj_forward(neck.model, data)
-    jacp = np.zeros((3, neck.model.nv))
-    jacr = np.zeros((3, neck.model.nv))
-    mujoco.mj_jacSite(neck.model, data, jacp, jacr, neck.head_cog_site)
-    held = FIXTURE_ROWS[fixture]
-    jacobian = np.vstack([jacp, jacr])[held][:, neck.neck_dofs][:, rotations]
+    qpos = neck.model.qpos0
+    force = generalized_force(neck, mujoco.MjData(neck.model), qpos,
+                              activation)[neck.neck_dofs]
+    rotations = ~_translations(neck)
+    jacobian = _held_jacobian(neck, qpos, fixture)[:, rotations]
     # Q + J^T w_skull = 0 on the rotational rows; the head's load on the fixture is -w_skull.
     reaction = np.linalg.lstsq(jacobian.T, -force[rotations], rcond=None)[0]
     load = np.zeros(6)
-    load[held] = -reaction
+    load[FIXTURE_ROWS[fixture]] = -reaction
     return load
 
 
@@ -206,8 +210,7 @@ def held_stability(neck, activation, fixture='rigid'):
     move vertically).
     """
     names = neck.dof_names[neck.neck_dofs]
-    scale = np.array([CHARACTERISTIC_LENGTH if name.rsplit('_', 1)[1][0] == 't' else 1.0
-                      for name in names])
+    scale = np.where(_translations(neck), CHARACTERISTIC_LENGTH, 1.0)
     motions = _held_motions(neck, neck.model.qpos0, fixture, scale)
     stiffness = neutral_stiffness(neck, activation, held=True) * np.outer(scale, scale)
     eigenvalues, vectors = np.linalg.eigh(motions.T @ stiffness @ motions)
