@@ -16,11 +16,15 @@ answers (solve_time). Sequences:
   * burst: a slowly varying load published at 1000 loads/s for 1 s, then every answer that
     comes within 10 s.
 
-Printed per sequence: loads, answered, skipped (load_policy keep_latest), round-trip median /
-p99 / max and solve median / p99 [ms] of the solved ones, and the cores the simulator, the
-allocator and this client used meanwhile (CPU s per wall s, from /proc: on two cores a sum
-near 2 means the round trip waits for a core); last, `p99 round trip: X ms (all
-sequences)`.
+The graph runs once per CPU placement (--placement both, the default): `shared`, every node
+free to run on any CPU, and `partitioned`, the simulator on the last CPU and the allocator and
+this client on the others, as config/validation_graph.yaml places them (neck_bringup.runner,
+`cpus:`). Printed per placement and sequence: loads, answered, skipped (load_policy
+keep_latest), round-trip median / p99 / max and solve median / p99 [ms] of the solved ones,
+and the cores the simulator, the allocator and this client used meanwhile (CPU s per wall s,
+from /proc: on two cores a sum near 2 means the round trip waits for a core); then each
+sequence's p99 per run for the placements side by side and, last, one line per placement
+`p99 round trip: X ms (all sequences, PLACEMENT)`.
 
 With --overload it runs the overload table instead, with a recorder taking the loads and
 answers into a bag: slowly varying loads at 100, 1000 and 5000 loads/s for
@@ -33,12 +37,14 @@ Usage:
 
     python benchmarks/graph_latency.py [--static-model paper|atlas] [--count 100]
                                        [--load-policy queue|keep_latest] [--repeat 1]
+                                       [--placement both|shared|partitioned]
                                        [--overload [--overload-seconds 10]]
 """
 
 import argparse
 import os
 import pathlib
+import re
 import sys
 import threading
 import time
@@ -187,14 +193,25 @@ def percentile(values, q):
     return float(np.percentile(values, q)) if values else float('nan')
 
 
+PLACEMENTS = {
+    # name: (simulator's CPUs, allocator's and this client's CPUs), runner placements
+    'shared': (None, None),
+    'partitioned': ('last', 'rest'),
+}
+
+
 def main():
-    """Start the graph, run the sequences, print the table."""
+    """Start the graph once per placement, run the sequences, print the tables."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--static-model', default='paper', choices=['paper', 'atlas'])
     parser.add_argument('--count', type=int, default=100, help='random loads')
     parser.add_argument('--load-policy', default='queue', choices=['queue', 'keep_latest'],
                         help="the allocator's load_policy (keep_latest: SKIPPED answers are "
                              'counted, not timed)')
+    parser.add_argument('--placement', default='both', choices=['both', *PLACEMENTS],
+                        help='CPU placement of the nodes (shared: any CPU; partitioned: the '
+                             'simulator on the last CPU, the rest on the others, as '
+                             'config/validation_graph.yaml has it); both: one after the other')
     parser.add_argument('--overload', action='store_true',
                         help='run the overload table (100/1000/5000 loads/s, absurd loads)')
     parser.add_argument('--overload-seconds', type=float, default=10.0)
@@ -205,37 +222,66 @@ def main():
     sys.path.insert(0, str(REPO / 'src' / 'neck_bringup'))
     if args.overload:
         return overload(args)
+    print(f'computing the load sequences ({args.static_model} static model) ...', flush=True)
+    loads = [sequences(args.static_model, args.count, seed=1 + run)
+             for run in range(args.repeat)]
+    placements = list(PLACEMENTS) if args.placement == 'both' else [args.placement]
+    summary = {}
+    for placement in placements:
+        summary[placement] = run_graph(args, placement, loads)
+    if len(placements) > 1:
+        print('p99 round trip per run [ms], placements side by side:')
+        for name in summary[placements[0]]['per_run_p99']:
+            print(f'{name:10s} ' + '   '.join(
+                f'{placement} ' + ', '.join(f'{v:.2f}' for v in
+                                            summary[placement]['per_run_p99'][name])
+                for placement in placements))
+    for placement in placements:
+        print(f'p99 round trip: {summary[placement]["p99"]:.2f} ms (all sequences, '
+              f'{placement})')
+    return 0
+
+
+def run_graph(args, placement, loads):
+    """Run the sequences `loads` (one dict per run) in a graph of `placement`; return figures."""
+    from neck_bringup.runner import resolve_cpus
     from neck_bringup.testing import start_runner, unique_domain_id
     from neck_muscle_allocator.static_model import STATIC_MODEL_FILES
+    sim_cpus, rest_cpus = PLACEMENTS[placement]
+    where = {cpus: ['--cpus', cpus] if cpus else [] for cpus in (sim_cpus, rest_cpus)}
     domain = unique_domain_id()
-    print(f'computing the load sequences ({args.static_model} static model) ...', flush=True)
-    loads = sequences(args.static_model, args.count)
     processes = [
-        start_runner(['node', 'neck_sim', 'simulator', '--name', 'neck_simulator'], domain,
-                     name='simulator'),
+        start_runner(['node', 'neck_sim', 'simulator', '--name', 'neck_simulator',
+                      *where[sim_cpus]], domain, name='simulator'),
         start_runner(['node', 'neck_muscle_allocator', 'allocator', '--name',
                       'neck_muscle_allocator', '--param',
                       f'static_model_file:={STATIC_MODEL_FILES[args.static_model]}',
-                      '--param', f'load_policy:={args.load_policy}'],
+                      '--param', f'load_policy:={args.load_policy}', *where[rest_cpus]],
                      domain, name='allocator')]
     client = None
+    own_cpus = os.sched_getaffinity(0)
+    cpus = {None: 'any CPU'}  # as the runners resolve them: from this process's CPUs
+    cpus.update({c: f'CPUs {",".join(map(str, resolve_cpus(c)))}' for c in where if c})
     try:
+        if rest_cpus:  # before the client's DDS threads start: they inherit it
+            os.sched_setaffinity(0, resolve_cpus(rest_cpus))
         for process in processes:
             process.wait_for_line(r'listening|nv = ', timeout=60.0)
         client = Client(domain)
         client.probe.wait_for_subscribers(client.publisher)
         client.wait([client.publish([1.0, 0, 0, 0, 0, 0])], 10.0)  # first answer: warm-up
+        print(f'placement {placement}: simulator on {cpus[sim_cpus]}, allocator and client on '
+              f'{cpus[rest_cpus]}', flush=True)
         print(f'{"sequence":10s} {"loads":>6s} {"answered":>8s} {"skipped":>7s} {"rtt med":>8s} '
               f'{"rtt p99":>8s} {"rtt max":>8s} {"solve med":>9s} {"solve p99":>9s}  (ms)   '
               'cores: sim alloc client', flush=True)
         everything = []
         meter = CpuMeter(processes)
         per_run_p99 = {}
-        for run in range(args.repeat):
+        for run, run_loads in enumerate(loads):
             if run:  # new random loads each run: a load solved before starts at its answer
-                loads = sequences(args.static_model, args.count, seed=1 + run)
-                print(f'run {run + 1} of {args.repeat}', flush=True)
-            for name, sequence in loads.items():
+                print(f'run {run + 1} of {len(loads)}', flush=True)
+            for name, sequence in run_loads.items():
                 stamps = []
                 meter.start()
                 if name == 'burst':
@@ -260,17 +306,23 @@ def main():
                       f'{percentile(trips, 99):8.2f} {max(trips, default=float("nan")):8.2f} '
                       f'{percentile(solves, 50):9.2f} {percentile(solves, 99):9.2f}         '
                       + ' '.join(f'{c:5.2f}' for c in meter.cores()), flush=True)
-        if args.repeat > 1:
+        if len(loads) > 1:
             for name, values in per_run_p99.items():
                 print(f'{name:10s} p99 per run: ' + ', '.join(f'{v:.2f}' for v in values)
                       + ' ms')
-        print(f'p99 round trip: {percentile(everything, 99):.2f} ms (all sequences)')
-        return 0
+        print(f'p99 round trip: {percentile(everything, 99):.2f} ms (all sequences, '
+              f'{placement})', flush=True)
     finally:
         if client is not None:
             client.close()
         for process in processes:
             process.stop()
+        os.sched_setaffinity(0, own_cpus)
+    # The simulator logs the real-time factor it achieved since its start every 10 s: kept?
+    factors = re.findall(r'real-time factor (\d+\.\d+)', processes[0].output)
+    print(f'simulator real-time factor (its last log line): '
+          f'{factors[-1] if factors else "not logged"}', flush=True)
+    return {'per_run_p99': per_run_p99, 'p99': percentile(everything, 99)}
 
 
 def overload(args):
@@ -288,15 +340,27 @@ def overload(args):
     bag = folder / 'bag'
     topics = ('["/neck/desired_head_load:geometry_msgs/msg/WrenchStamped",'
               '"/neck/muscle_activations:neck_msgs/msg/MuscleActivations"]')
+    # The validation graph's placement unless --placement shared.
+    sim_cpus, rest_cpus = PLACEMENTS['shared' if args.placement == 'shared' else 'partitioned']
+    where = {cpus: ['--cpus', cpus] if cpus else [] for cpus in (sim_cpus, rest_cpus)}
+    print(f'placement: simulator {sim_cpus or "any CPU"}, the others {rest_cpus or "any CPU"}',
+          file=sys.stderr)
     processes = [
-        start_runner(['node', 'neck_sim', 'simulator'], domain, name='simulator'),
+        start_runner(['node', 'neck_sim', 'simulator', *where[sim_cpus]], domain,
+                     name='simulator'),
         start_runner(['node', 'neck_muscle_allocator', 'allocator', '--param',
                       f'static_model_file:={STATIC_MODEL_FILES[args.static_model]}',
-                      '--param', f'load_policy:={args.load_policy}'], domain, name='allocator'),
+                      '--param', f'load_policy:={args.load_policy}', *where[rest_cpus]],
+                     domain, name='allocator'),
         start_runner(['node', 'neck_bringup', 'recorder', '--param', f'output:={bag}',
-                      '--param', f'topics:={topics}'], domain, name='recorder')]
+                      '--param', f'topics:={topics}', *where[rest_cpus]], domain,
+                     name='recorder')]
     client = None
     rows, absurd = [], []
+    own_cpus = os.sched_getaffinity(0)
+    if rest_cpus:
+        from neck_bringup.runner import resolve_cpus
+        os.sched_setaffinity(0, resolve_cpus(rest_cpus))
     try:
         for process, pattern in zip(processes, ('nv = ', 'listening', 'recording into')):
             process.wait_for_line(pattern, timeout=60.0)
@@ -324,8 +388,8 @@ def overload(args):
             client.close()
         for process in reversed(processes):
             process.stop()
+        os.sched_setaffinity(0, own_cpus)
     import json
-    import re
     reported = {}  # what the nodes themselves said was lost (never silent)
     for process in processes:
         found = re.search(r'(\d+) loads lost before they arrived', process.output)

@@ -1,7 +1,9 @@
 """Two processes started by the runner exchange neck_msgs/MuscleActivations with 258 entries."""
 
 import pathlib
+import re
 import signal
+import time
 
 from neck_bringup.testing import start_runner
 from neck_msgs.msg import MuscleActivations
@@ -101,3 +103,64 @@ def test_launch_plan_is_the_runner_graph():
     for entry, spec in zip(plan, specs):
         assert entry['parameters'][:len(spec.parameters)] == spec.parameters
         assert all(pathlib.Path(p).is_file() for p in spec.parameters)
+
+
+def test_cpu_placements_resolve_against_the_available_cpus():
+    """`last` and `rest` split the CPUs; bad placements are refused with the reason."""
+    from neck_bringup.runner import resolve_cpus, RunnerError
+    assert resolve_cpus(None) is None
+    assert resolve_cpus('last', {0, 1, 2, 3}) == (3,)
+    assert resolve_cpus('rest', {0, 1, 2, 3}) == (0, 1, 2)
+    assert resolve_cpus('last', {5}) == resolve_cpus('rest', {5}) == (5,)  # one CPU: both
+    assert resolve_cpus('2,0', {0, 1, 2}) == resolve_cpus([0, 2], {0, 1, 2}) == (0, 2)
+    for bad, reason in (('7', 'CPU 7 is not available here'), ('first', "'first' is not a"),
+                        ([], 'expected last or rest'), ('', "'' is not a CPU number")):
+        with pytest.raises(RunnerError, match=reason):
+            resolve_cpus(bad, {0, 1})
+
+
+def test_graph_file_cpu_placement_is_checked_and_reaches_launch(tmp_path):
+    """A graph's `cpus:` is validated per node and becomes ros2 launch's taskset prefix."""
+    import os
+    from neck_bringup.launch_graph import launch_plan
+    from neck_bringup.runner import load_graph, RunnerError
+    graph = tmp_path / 'graph.yaml'
+    graph.write_text('nodes:\n  - {name: a, package: neck_bringup, executable: demo_talker,'
+                     ' cpus: [0, 99999]}\n')
+    with pytest.raises(RunnerError, match=r'nodes\[0\]: cpus: CPU 99999 is not available'):
+        load_graph(graph)
+    available = sorted(os.sched_getaffinity(0))
+    plan = {e['name']: e for e in launch_plan(REPO / 'config' / 'validation_graph.yaml')}
+    assert plan['neck_simulator']['prefix'] == f'taskset -c {available[-1]}'
+    rest = ','.join(map(str, available[:-1] or available))
+    assert plan['neck_muscle_allocator']['prefix'] == f'taskset -c {rest}'
+    assert plan['validator']['prefix'] == plan['experiment']['prefix'] == f'taskset -c {rest}'
+
+
+def _allowed_cpus(pid):
+    """Return {thread id: Cpus_allowed_list} of every thread of process `pid` (Linux)."""
+    allowed = {}
+    for task in pathlib.Path(f'/proc/{pid}/task').iterdir():
+        for line in (task / 'status').read_text().splitlines():
+            if line.startswith('Cpus_allowed_list:'):
+                allowed[task.name] = line.split(':', 1)[1].strip()
+    return allowed
+
+
+def test_a_node_started_with_a_cpu_placement_runs_every_thread_there(domain_id, processes):
+    """`--cpus last`: the node's process and all its threads (DDS ones too) stay on it."""
+    import os
+    last = max(os.sched_getaffinity(0))
+    runner = start_runner(['node', 'neck_bringup', 'demo_listener', '--cpus', 'last'],
+                          domain_id)
+    processes.append(runner)
+    runner.wait_for_line(rf'started demo_listener \(pid (\d+), CPUs {last}\)')
+    pid = int(re.search(r'started demo_listener \(pid (\d+)', runner.output).group(1))
+    deadline = time.monotonic() + 30.0
+    while len(_allowed_cpus(pid)) < 4 and time.monotonic() < deadline:
+        time.sleep(0.1)  # until the node's DDS participant has started its threads
+    time.sleep(0.5)
+    allowed = _allowed_cpus(pid)
+    assert len(allowed) >= 4, allowed
+    assert set(allowed.values()) == {str(last)}, allowed
+    assert runner.stop() == 0, runner.output

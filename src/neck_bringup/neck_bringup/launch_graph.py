@@ -18,10 +18,14 @@ from neck_bringup.runner import load_graph
 
 def launch_plan(graph_file, overrides=None):
     """
-    Return [{package, executable, name, parameters, arguments, respawn, shutdown_on_exit}].
+    Return one entry per node: {package, executable, name, parameters, arguments, ...}.
+
+    Keys besides those: respawn, shutdown_on_exit, prefix.
 
     overrides: {node name: {parameter: value}} added after the node's parameter files (as
-    the runner's `-p` overrides are). Raises RunnerError like the runner for a bad file.
+    the runner's `-p` overrides are). prefix: the command prefix that gives the node its CPU
+    placement (`taskset -c ...`, from the graph's `cpus:`), None without one. Raises
+    RunnerError like the runner for a bad file.
     """
     overrides = overrides or {}
     plan = []
@@ -38,6 +42,8 @@ def launch_plan(graph_file, overrides=None):
             # The runner ends the graph when such a node exits (exit_shuts_down) or when a
             # required node that is not respawned dies.
             'shutdown_on_exit': spec.exit_shuts_down or (spec.required and not spec.respawn),
+            'prefix': (None if spec.cpus is None
+                       else f'taskset -c {",".join(map(str, spec.cpus))}'),
         })
     return plan
 
@@ -54,7 +60,8 @@ def launch_description(graph_file, overrides=None):
     for entry in launch_plan(pathlib.Path(graph_file), overrides):
         node = Node(package=entry['package'], executable=entry['executable'],
                     name=entry['name'], parameters=entry['parameters'],
-                    arguments=entry['arguments'], respawn=entry['respawn'], output='screen')
+                    arguments=entry['arguments'], respawn=entry['respawn'], output='screen',
+                    prefix=entry['prefix'])
         entities.append(node)
         if entry['shutdown_on_exit']:
             entities.append(RegisterEventHandler(OnProcessExit(

@@ -3,6 +3,7 @@ Start one node, or a whole graph from a YAML file, where `ros2 run`/`ros2 launch
 
 Usage:
     runner node PACKAGE EXECUTABLE [--name NAME] [--params FILE ...] [--param NAME:=VALUE ...]
+                [--cpus last|rest|N,M]
     runner graph GRAPH.yaml [--duration SECONDS]
 
 Executables are looked up the way `ros2 run` does: <prefix>/lib/<package>/<executable> for
@@ -25,6 +26,17 @@ Graph file (paths relative to the graph file's folder):
         respawn: false
         required: true
         exit_shuts_down: false
+        cpus: last                    # optional CPU placement (below)
+
+CPU placement (`cpus:` in a graph file, `--cpus` for one node): the CPUs the node's process
+and every thread it starts (its DDS participant's too) may run on, set in the child before
+the node's program starts. A list of CPU numbers, or `last` (the last CPU this runner may
+use) or `rest` (all the others). Without it, a node may run on any CPU. On a machine of two
+cores the simulator's physics takes most of one: left free to share both, it and the
+allocator preempt each other and the allocator's round trip waits a scheduling slice for a
+core now and then; with the simulator on `last` and the rest of the graph on `rest` they
+never meet (benchmarks/graph_latency.py measures both placements side by side). On one CPU
+both names mean that CPU.
 
 Exit codes: 0 all nodes ended cleanly after a requested stop (or an exit_shuts_down node
 ended with 0); 1 a node failed; 2 bad usage (unknown node, missing or corrupt file).
@@ -66,6 +78,44 @@ class NodeSpec:
     required: bool = True
     exit_shuts_down: bool = False
     rename: bool = True  # remap the node to `name` (graph files always name their nodes)
+    cpus: tuple = None  # CPU numbers the node may run on (resolve_cpus); None: any
+
+
+CPU_PLACEMENTS = ('last', 'rest')
+
+
+def resolve_cpus(value, available=None):
+    """
+    Return the sorted tuple of CPU numbers that `value` names; raise RunnerError if none.
+
+    value: None (no placement: returns None), `last` (the highest CPU of `available`),
+    `rest` (all of `available` but the last; the last itself when it is the only one), a
+    comma-separated string of CPU numbers, or a list of them. available: the CPUs this
+    process may use (default: os.sched_getaffinity(0), which honours a container's cpuset).
+    """
+    if value is None:
+        return None
+    available = sorted(os.sched_getaffinity(0) if available is None else available)
+    if value == 'last':
+        return (available[-1],)
+    if value == 'rest':
+        return tuple(available[:-1]) or (available[-1],)
+    items = value.split(',') if isinstance(value, str) else value
+    if not isinstance(items, (list, tuple)) or not items:
+        raise RunnerError(f'cpus: expected {" or ".join(CPU_PLACEMENTS)} or a list of CPU '
+                          f'numbers, got {value!r}')
+    cpus = set()
+    for item in items:
+        try:
+            number = int(str(item).strip())
+        except ValueError:
+            raise RunnerError(f'cpus: {item!r} is not a CPU number (or use '
+                              f'{" or ".join(CPU_PLACEMENTS)})') from None
+        if number not in available:
+            raise RunnerError(f'cpus: CPU {number} is not available here (available: '
+                              f'{",".join(map(str, available))})')
+        cpus.add(number)
+    return tuple(sorted(cpus))
 
 
 def find_executable(package, executable, prefixes=None):
@@ -125,6 +175,10 @@ def load_graph(path):
             raise RunnerError(f'{where}: node name {entry["name"]!r} used twice')
         names.add(entry['name'])
         params = [str((path.parent / p).resolve()) for p in entry.get('parameters', [])]
+        try:
+            cpus = resolve_cpus(entry.get('cpus'))
+        except RunnerError as error:
+            raise RunnerError(f'{where}: {error}') from None
         spec = NodeSpec(
             name=entry['name'], package=entry['package'], executable=entry['executable'],
             parameters=params,
@@ -133,7 +187,8 @@ def load_graph(path):
             respawn=_as_bool(entry.get('respawn', False), 'respawn', where),
             required=_as_bool(entry.get('required', True), 'required', where),
             exit_shuts_down=_as_bool(entry.get('exit_shuts_down', False), 'exit_shuts_down',
-                                     where))
+                                     where),
+            cpus=cpus)
         specs.append(spec)
     return specs
 
@@ -172,6 +227,16 @@ def _die_with_parent():
         pass  # not Linux: the runner's own signal handling still stops its nodes
 
 
+def _child_setup(cpus):
+    """Return the function the child runs before exec: parent-death signal, CPU placement."""
+    def setup():
+        _die_with_parent()
+        if cpus is not None:
+            # Before exec, so that every thread the node starts inherits the placement.
+            os.sched_setaffinity(0, cpus)
+    return setup
+
+
 def child_environment():
     """Return the environment for children: DDS confined to this machine."""
     env = confine_to_loopback(dict(os.environ))
@@ -203,7 +268,7 @@ class ManagedNode:
             command_line(self.spec, self.executable), env=child_environment(),
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
             start_new_session=True, text=True, errors='replace', bufsize=1,
-            preexec_fn=_die_with_parent)
+            preexec_fn=_child_setup(self.spec.cpus))
         self._pump = threading.Thread(target=self._forward_output, daemon=True)
         self._pump.start()
 
@@ -290,7 +355,9 @@ class GraphRunner:
                  'discovery LOCALHOST')
         for node in self.nodes:
             node.start()
-            self.log(f'started {node.spec.name} (pid {node.process.pid})')
+            where = ('' if node.spec.cpus is None
+                     else f', CPUs {",".join(map(str, node.spec.cpus))}')
+            self.log(f'started {node.spec.name} (pid {node.process.pid}{where})')
         deadline = None if duration is None else time.monotonic() + duration
         clean_exit = False
         while self._stop_signal is None:
@@ -390,6 +457,8 @@ def parse_arguments(argv):
     node.add_argument('--param', action='append', default=[], metavar='NAME:=VALUE',
                       help='single parameter override (repeatable)')
     node.add_argument('--duration', type=float, help='stop after this many seconds')
+    node.add_argument('--cpus', help='CPU placement: last, rest or CPU numbers like 0,1 '
+                      '(see the module docstring)')
     graph = sub.add_parser('graph', help='start every node of a graph file')
     graph.add_argument('graph_file')
     graph.add_argument('--duration', type=float, help='stop after this many seconds')
@@ -405,7 +474,8 @@ def main(argv=None):
                               package=args.package,
                               executable=args.executable,
                               parameters=[str(pathlib.Path(p).resolve()) for p in args.params],
-                              param_overrides=args.param, exit_shuts_down=True)]
+                              param_overrides=args.param, exit_shuts_down=True,
+                              cpus=resolve_cpus(args.cpus))]
         else:
             specs = load_graph(args.graph_file)
         runner = GraphRunner(specs)
