@@ -22,9 +22,11 @@ this client on the others, as config/validation_graph.yaml places them (neck_bri
 `cpus:`). Printed per placement and sequence: loads, answered, skipped (load_policy
 keep_latest), round-trip median / p99 / max and solve median / p99 [ms] of the solved ones,
 and the cores the simulator, the allocator and this client used meanwhile (CPU s per wall s,
-from /proc: on two cores a sum near 2 means the round trip waits for a core); then each
-sequence's p99 per run for the placements side by side and, last, one line per placement
-`p99 round trip: X ms (all sequences, PLACEMENT)`.
+from /proc: on two cores a sum near 2 means the round trip waits for a core) and the
+simulator's real-time factor (the simulated time it reports at exit over the wall time it
+ran); then each sequence's p99 per run for the placements side by side and, last, per
+placement `p99 round trip within strength: X ms` (protocol, random and burst loads) and
+`p99 round trip: X ms (all sequences, PLACEMENT)` (with the INFEASIBLE answers).
 
 With --overload it runs the overload table instead, with a recorder taking the loads and
 answers into a bag: slowly varying loads at 100, 1000 and 5000 loads/s for
@@ -237,6 +239,9 @@ def main():
                                             summary[placement]['per_run_p99'][name])
                 for placement in placements))
     for placement in placements:
+        print(f'p99 round trip within strength: {summary[placement]["within"]:.2f} ms '
+              f'(protocol, random, burst; {placement})')
+    for placement in placements:
         print(f'p99 round trip: {summary[placement]["p99"]:.2f} ms (all sequences, '
               f'{placement})')
     return 0
@@ -265,8 +270,9 @@ def run_graph(args, placement, loads):
     try:
         if rest_cpus:  # before the client's DDS threads start: they inherit it
             os.sched_setaffinity(0, resolve_cpus(rest_cpus))
-        for process in processes:
-            process.wait_for_line(r'listening|nv = ', timeout=60.0)
+        processes[0].wait_for_line(r'nv = ', timeout=60.0)
+        sim_started = time.monotonic()  # it steps from its first line on
+        processes[1].wait_for_line(r'listening', timeout=60.0)
         client = Client(domain)
         client.probe.wait_for_subscribers(client.publisher)
         client.wait([client.publish([1.0, 0, 0, 0, 0, 0])], 10.0)  # first answer: warm-up
@@ -276,6 +282,7 @@ def run_graph(args, placement, loads):
               f'{"rtt p99":>8s} {"rtt max":>8s} {"solve med":>9s} {"solve p99":>9s}  (ms)   '
               'cores: sim alloc client', flush=True)
         everything = []
+        trips_of = {}
         meter = CpuMeter(processes)
         per_run_p99 = {}
         for run, run_loads in enumerate(loads):
@@ -300,6 +307,7 @@ def run_graph(args, placement, loads):
                 trips = [(client.answers[s][0] - s) / 1e6 for s in solved]
                 solves = [1e3 * client.answers[s][1] for s in solved]
                 everything += trips
+                trips_of.setdefault(name, []).extend(trips)
                 per_run_p99.setdefault(name, []).append(percentile(trips, 99))
                 print(f'{name:10s} {len(stamps):6d} {len(answered):8d} '
                       f'{len(answered) - len(solved):7d} {percentile(trips, 50):8.2f} '
@@ -312,17 +320,25 @@ def run_graph(args, placement, loads):
                       + ' ms')
         print(f'p99 round trip: {percentile(everything, 99):.2f} ms (all sequences, '
               f'{placement})', flush=True)
+        within = [t for name in ('protocol', 'random', 'burst') for t in trips_of[name]]
+        print(f'p99 round trip within strength: {percentile(within, 99):.2f} ms (protocol, '
+              f'random, burst; {placement})', flush=True)
     finally:
         if client is not None:
             client.close()
+        sim_stopped = time.monotonic()
         for process in processes:
             process.stop()
         os.sched_setaffinity(0, own_cpus)
-    # The simulator logs the real-time factor it achieved since its start every 10 s: kept?
-    factors = re.findall(r'real-time factor (\d+\.\d+)', processes[0].output)
-    print(f'simulator real-time factor (its last log line): '
-          f'{factors[-1] if factors else "not logged"}', flush=True)
-    return {'per_run_p99': per_run_p99, 'p99': percentile(everything, 99)}
+    # Kept real time? The simulated time it reports at its exit over the wall time it ran.
+    found = re.search(r'published \{.*\} refused \d+ resets \d+ t (\d+\.\d+)',
+                      processes[0].output)
+    if found:
+        print(f'simulator real-time factor: '
+              f'{float(found.group(1)) / (sim_stopped - sim_started):.3f} (simulated '
+              f'{float(found.group(1)):.1f} s in {sim_stopped - sim_started:.1f} s)', flush=True)
+    return {'per_run_p99': per_run_p99, 'p99': percentile(everything, 99),
+            'within': percentile(within, 99)}
 
 
 def overload(args):

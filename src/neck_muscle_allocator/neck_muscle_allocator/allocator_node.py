@@ -20,6 +20,7 @@ from neck_msgs.msg import MuscleActivations
 from neck_msgs.srv import ComputeMvc
 from neck_muscle_allocator import allocator
 from neck_muscle_allocator.static_model import STATIC_MODEL_FILE, StaticModel
+from neck_muscle_allocator.wire import MuscleActivationsWriter
 from neck_sim import interface
 from neck_sim.node_support import (drain_subscription, LOSSLESS, publish_counts_periodically,
                                    SequenceGaps, spin_until_shutdown, vector_to_wrench,
@@ -77,6 +78,9 @@ class AllocatorNode(Node):
                 f'load_policy must be one of {", ".join(LOAD_POLICIES)}, got '
                 f'{allocator.capped(self.load_policy)}')
         self.model = StaticModel.load(self.get_parameter('static_model_file').value)
+        # Answers are published as their wire bytes, the names encoded once (neck_muscle_
+        # allocator.wire: rclpy's conversion of a 258-name message costs 0.2 ms an answer).
+        self.writer = MuscleActivationsWriter(self.model.muscle_names)
         self.solver = self._make_solver({})
         self.add_on_set_parameters_callback(self._on_parameters)
         self.publisher = self.create_publisher(MuscleActivations, interface.MUSCLE_ACTIVATIONS,
@@ -156,7 +160,7 @@ class AllocatorNode(Node):
         if result.status != allocator.STATUS_OK:
             self.get_logger().warning(f'load {wrench_to_vector(msg.wrench).tolist()}: '
                                       f'{result.status}: {result.message}')
-        self.publisher.publish(self.to_message(result, msg))
+        self.publisher.publish(self.answer_bytes(result, msg))
         self.answered += 1
         self.published[self.publisher.topic_name] = self.answered
 
@@ -201,24 +205,22 @@ class AllocatorNode(Node):
             if not pending:
                 continue
             for stale in pending[:-1]:
-                self.publisher.publish(self.skipped_message(stale))
+                self.publisher.publish(self.skipped_bytes(stale))
                 self.skipped += 1
                 self.answered += 1
                 self.published[self.publisher.topic_name] = self.answered
             self._on_load(pending[-1])
 
-    def skipped_message(self, request):
-        """Return the STATUS_SKIPPED answer to a load superseded before it was solved."""
-        out = MuscleActivations()
-        out.header.stamp = request.header.stamp
-        out.header.frame_id = 'head_cog'
-        out.requested_head_load = request.wrench
-        out.status = MuscleActivations.STATUS_SKIPPED
-        out.status_message = 'skipped: a newer load arrived first (load_policy keep_latest)'
-        out.feasible_scale = float('nan')
-        out.cost = float('nan')
-        out.equilibrium_residual = float('nan')
-        return out
+    def skipped_bytes(self, request):
+        """Return the serialized STATUS_SKIPPED answer to a load superseded before its solve."""
+        stamp = request.header.stamp
+        load = request.wrench
+        nan = float('nan')
+        return self.writer.serialize(
+            (stamp.sec, stamp.nanosec), 'head_cog', (), (),
+            (load.force.x, load.force.y, load.force.z, load.torque.x, load.torque.y,
+             load.torque.z), MuscleActivations.STATUS_SKIPPED,
+            'skipped: a newer load arrived first (load_policy keep_latest)', nan, nan, nan, 0.0)
 
     def stop_worker(self):
         """Stop the keep-latest worker (it answers what it holds first)."""
@@ -226,22 +228,16 @@ class AllocatorNode(Node):
         with self._wake:
             self._wake.notify()
 
-    def to_message(self, result, request):
-        """Return the MuscleActivations message of an Allocation for `request`."""
-        out = MuscleActivations()
-        out.header.stamp = request.header.stamp
-        out.header.frame_id = 'head_cog'
-        out.name = list(self.model.muscle_names)
-        out.activation = result.activation.tolist()
-        out.force = result.force.tolist()
-        out.requested_head_load = request.wrench
-        out.status = STATUS_CODES[result.status]
-        out.status_message = result.message
-        out.feasible_scale = float(result.feasible_scale)
-        out.cost = float(result.cost)
-        out.equilibrium_residual = float(result.residual)
-        out.solve_time = float(result.solve_time)
-        return out
+    def answer_bytes(self, result, request):
+        """Return the serialized MuscleActivations answer of an Allocation for `request`."""
+        stamp = request.header.stamp
+        load = request.wrench
+        return self.writer.serialize(
+            (stamp.sec, stamp.nanosec), 'head_cog', result.activation, result.force,
+            (load.force.x, load.force.y, load.force.z, load.torque.x, load.torque.y,
+             load.torque.z), STATUS_CODES[result.status], result.message,
+            float(result.feasible_scale), float(result.cost), float(result.residual),
+            float(result.solve_time))
 
     def report(self):
         """Print the published count (for bag completeness checks) and the skipped loads."""
