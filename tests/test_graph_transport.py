@@ -154,7 +154,7 @@ def test_a_node_started_with_a_cpu_placement_runs_every_thread_there(domain_id, 
     runner = start_runner(['node', 'neck_bringup', 'demo_listener', '--cpus', 'last'],
                           domain_id)
     processes.append(runner)
-    runner.wait_for_line(rf'started demo_listener \(pid (\d+), CPUs {last}\)')
+    runner.wait_for_line(rf'started demo_listener \(pid (\d+)\) on CPUs {last}')
     pid = int(re.search(r'started demo_listener \(pid (\d+)', runner.output).group(1))
     deadline = time.monotonic() + 30.0
     while len(_allowed_cpus(pid)) < 4 and time.monotonic() < deadline:

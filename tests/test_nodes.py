@@ -87,6 +87,38 @@ def test_paused_simulator_steps_deterministically(simulator, probe):
     assert call(probe, Trigger, '/neck/neck_simulator/reset', Trigger.Request()).success
 
 
+def test_simulator_runs_until_a_time_and_pauses_there(simulator, probe):
+    """~/run_until: /clock up to that time exactly, nothing after it; bad times refused."""
+    from neck_msgs.srv import RunUntil
+    from rosgraph_msgs.msg import Clock
+    probe.subscribe('/clock', Clock, QOS)
+    # Started paused: the first pause publishes the state at the start.
+    assert call(probe, Trigger, '/neck/neck_simulator/pause', Trigger.Request(),
+                attempts=6).success
+    start = probe.wait_for('/clock', 1)[-1].clock
+    start = start.sec + 1e-9 * start.nanosec
+    target = start + 0.253  # not a multiple of the 10-step publication block
+    response = call(probe, RunUntil, '/neck/neck_simulator/run_until',
+                    RunUntil.Request(time=target))
+    assert response.success, response.message
+    deadline = time.monotonic() + 30.0
+    while time.monotonic() < deadline:
+        last = probe.received['/clock'][-1].clock
+        if last.sec + 1e-9 * last.nanosec >= target - 1e-9:
+            break
+        time.sleep(0.05)
+    time.sleep(0.5)  # a simulator running on would publish another 0.5 s of /clock meanwhile
+    times = [m.clock.sec + 1e-9 * m.clock.nanosec for m in probe.received['/clock']]
+    assert times[-1] == pytest.approx(target, abs=1e-6), times[-5:]
+    assert all(later > earlier for earlier, later in zip(times, times[1:]))
+    for bad in (target, target - 0.1, float('nan')):
+        refused = call(probe, RunUntil, '/neck/neck_simulator/run_until',
+                       RunUntil.Request(time=bad))
+        assert not refused.success and 'is not after the simulated time now' in \
+            refused.message, refused.message
+        assert refused.time == pytest.approx(target, abs=1e-6)
+
+
 @pytest.fixture
 def allocator_node(domain_id, processes):
     """The allocator node with its default parameters."""

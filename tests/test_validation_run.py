@@ -146,12 +146,12 @@ def test_environment_keeps_dds_local():
     assert env['ROS_DOMAIN_ID'] == '123'
 
 
-# Largest gap per step allowed [fraction]; measured over two runs at most 0.05 pp (atlas)
-# and 0.08-0.17 pp (paper, at the MVC step): the graph applies each step's activations
-# 40-50 ms of simulated time late (the experiment's pause reaches a simulator running as
-# fast as it can only then), and the paper model's held neck, with buckling modes, still
-# creeps slowly when the steady-state detector decides.
-IN_PROCESS_GAP = {'atlas': 0.001, 'paper': 0.002}
+# Largest gap per step allowed [fraction]: the issue's 0.1 percentage point for both models.
+# Measured with the experiment in lockstep running the simulator to each step's end exactly
+# (~/run_until): at most 0.04 pp (atlas) and 0.01 pp (paper); before ~/run_until the graph
+# applied each step's activations 40-50 ms of simulated time late (the experiment's pause
+# reached a simulator running as fast as it can only then) and the gap was up to 0.17 pp.
+IN_PROCESS_GAP = {'atlas': 0.001, 'paper': 0.001}
 
 
 @pytest.mark.parametrize('model', MODELS)
@@ -159,8 +159,8 @@ def test_in_process_verification_reproduces_the_graph(run, model):
     """
     neck_bringup.static_dynamic on the same protocol and fixture gives the graph's deviations.
 
-    Within 0.1 percentage point per step for this project's model (0.2 for the paper's),
-    so that the report in docs/verification is the validation graph's answer without ROS.
+    Within 0.1 percentage point per step for both static models, so that the report in
+    docs/verification is the validation graph's answer without ROS.
     """
     from neck_bringup import static_dynamic
     from neck_bringup.experiment import load_protocol

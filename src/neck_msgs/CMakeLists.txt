@@ -15,6 +15,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/PublishedCounts.msg"
   "srv/ComputeMvc.srv"
   "srv/StepSimulation.srv"
+  "srv/RunUntil.srv"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
 )
 

@@ -5,12 +5,15 @@ The experiment runner: plays a protocol (neck_bringup.experiment) onto the graph
    bag) are up, and until the validator reports (/neck/recorder_status) that its recording
    has matched every publisher of the run, so that no message is published unrecorded.
 2. Resolves 'direction + fraction' steps with /neck/compute_mvc.
-3. Resumes the (paused) simulator and plays the steps in simulated time (/clock): each step
+3. Starts the (paused) simulator and plays the steps in simulated time (/clock): each step
    publishes a neck_msgs/ExperimentStep on /neck/experiment_step and its load on
    /neck/desired_head_load.
    In lockstep (the default) the simulator is paused from each load until the allocator's
    answer has arrived (or `answer_timeout` passed), so the dynamic model gets the static
-   model's activations at the step's start however long the solve takes.
+   model's activations at the step's start however long the solve takes; it then runs until
+   the step's end exactly (~/run_until) and pauses there itself, so the next step's load
+   meets it at that time, not at whatever time a pause request reached a simulator running
+   as fast as it can (40-50 ms of simulated time later, before ~/run_until).
 4. After the last hold it pauses the simulator, prints its counts and exits, which ends the
    graph when the runner has exit_shuts_down set for it.
 """
@@ -22,7 +25,7 @@ import time
 from geometry_msgs.msg import WrenchStamped
 from neck_bringup.experiment import clock_jump, load_protocol, ProtocolError
 from neck_msgs.msg import ExperimentStep, MuscleActivations, RecorderStatus
-from neck_msgs.srv import ComputeMvc
+from neck_msgs.srv import ComputeMvc, RunUntil
 from neck_muscle_allocator.allocator import MVC_DIRECTIONS
 from neck_sim import interface
 from neck_sim.node_support import (COUNTS_PERIOD_S, DuplicateNodeError, EXIT_DUPLICATE,
@@ -71,6 +74,7 @@ class ExperimentRunner(Node):
         simulator = self.get_parameter('simulator').value
         self.resume = self.create_client(Trigger, f'{simulator}/resume')
         self.pause = self.create_client(Trigger, f'{simulator}/pause')
+        self.run_until = self.create_client(RunUntil, f'{simulator}/run_until')
         self.mvc = self.create_client(ComputeMvc, interface.COMPUTE_MVC)
         self.load_pub = self.create_publisher(WrenchStamped, interface.DESIRED_HEAD_LOAD,
                                               LOSSLESS)
@@ -128,7 +132,8 @@ class ExperimentRunner(Node):
         recorder = self.get_parameter('recorder').value
         while time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.1)
-            services = all(c.service_is_ready() for c in (self.resume, self.pause, self.mvc))
+            services = all(c.service_is_ready() for c in (self.resume, self.pause,
+                                                          self.run_until, self.mvc))
             if services and recorder in self.get_node_names() and self._recording_matched():
                 break
         else:
@@ -162,11 +167,18 @@ class ExperimentRunner(Node):
         return response.max_scale, unit
 
     def start(self, executor):
-        """Resume the simulator: the protocol starts at the next /clock."""
-        future = self.resume.call_async(Trigger.Request())
+        """
+        Start the protocol: it begins at the next /clock.
+
+        In lockstep the simulator stays paused: a pause request makes a simulator that
+        started paused publish its state (and /clock) at the start, so the settle phase's
+        load meets it there; otherwise the simulator resumes.
+        """
+        client = self.pause if self.get_parameter('lockstep').value else self.resume
+        future = client.call_async(Trigger.Request())
         executor.spin_until_future_complete(future, timeout_sec=10.0)
         if future.result() is None:
-            raise RuntimeError('simulator did not resume')
+            raise RuntimeError('simulator did not answer the start of the protocol')
 
     def _publish_load(self, load, stamp):
         msg = WrenchStamped()
@@ -236,7 +248,21 @@ class ExperimentRunner(Node):
         if key not in self.answered_stamps:
             print(f'experiment: no answer to the load at t = {self.now:.2f} s within '
                   f'{self.get_parameter("answer_timeout").value:g} s; going on', flush=True)
-        self._call(executor, self.resume)
+        self._run_to_step_end(executor)
+
+    def _run_to_step_end(self, executor):
+        """Let the simulator run until the current step's end and pause there (lockstep)."""
+        request = RunUntil.Request()
+        request.time = float(self.step_end)
+        future = self.run_until.call_async(request)
+        executor.spin_until_future_complete(future, timeout_sec=10.0)
+        response = future.result()
+        if response is None or not response.success:
+            # A step already over (a zero hold): resume as without ~/run_until.
+            self.get_logger().warning(
+                f'run_until {self.step_end:.4f} s refused: '
+                f'{getattr(response, "message", "no answer")}; resuming')
+            self._call(executor, self.resume)
 
     def _publish_step(self, label, index, hold):
         message = ExperimentStep(label=label, index=index, count=len(self.protocol.steps),
@@ -273,12 +299,14 @@ class ExperimentRunner(Node):
             bad.force = [0.0] * step.bad_activations
             self.bad_pub.publish(bad)
             self.published[self.bad_pub.topic_name] += 1
+        if step.load is not None and step.burst <= 1:
+            self._request(executor, step.load)  # ends with the run to the step's end
+            return
         if step.load is not None:
-            if step.burst > 1:
-                self._publish_load(step.load, self.last_clock)
-                self.burst_left = step.burst - 1
-            else:
-                self._request(executor, step.load)
+            self._publish_load(step.load, self.last_clock)
+            self.burst_left = step.burst - 1
+        if self.get_parameter('lockstep').value:
+            self._run_to_step_end(executor)
 
     def finish(self, executor):
         """Wait for the allocator to answer every load, pause the simulator, print counts."""

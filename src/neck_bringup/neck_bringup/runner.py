@@ -356,8 +356,8 @@ class GraphRunner:
         for node in self.nodes:
             node.start()
             where = ('' if node.spec.cpus is None
-                     else f', CPUs {",".join(map(str, node.spec.cpus))}')
-            self.log(f'started {node.spec.name} (pid {node.process.pid}{where})')
+                     else f' on CPUs {",".join(map(str, node.spec.cpus))}')
+            self.log(f'started {node.spec.name} (pid {node.process.pid}){where}')
         deadline = None if duration is None else time.monotonic() + duration
         clean_exit = False
         while self._stop_signal is None:

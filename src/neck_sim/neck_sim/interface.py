@@ -28,6 +28,7 @@ CLOCK = '/clock'  # rosgraph_msgs/Clock, global
 COMPUTE_MVC = 'compute_mvc'  # neck_msgs/ComputeMvc, of the allocator
 # The simulator's own (private: ~/pause -> /neck/neck_simulator/pause).
 SIM_PAUSE, SIM_RESUME, SIM_RESET, SIM_STEP = '~/pause', '~/resume', '~/reset', '~/step'
+SIM_RUN_UNTIL = '~/run_until'
 
 # Node names (the keys of config/*.yaml, written /**/NAME so they apply in any namespace).
 SIMULATOR = 'neck_simulator'

@@ -8,7 +8,10 @@ Names relative to the node's namespace, /neck by default (neck_sim.interface). S
 in isometric mode the load the head exerts on the fixture at the head COG, T1 axes; zero in
 free mode), /clock (simulated time, never rewound, also not by a reset) and /neck/sim_events
 (std_msgs/String: resets, refusals).
-Services ~/pause, ~/resume, ~/reset (std_srvs/Trigger) and ~/step (neck_msgs/StepSimulation).
+Services ~/pause, ~/resume, ~/reset (std_srvs/Trigger), ~/step (neck_msgs/StepSimulation) and
+~/run_until (neck_msgs/RunUntil: resume, then pause exactly at a simulated time, after
+publishing its state there). Started paused, it publishes nothing until the first ~/pause
+(which then publishes the state at the start), ~/resume, ~/run_until or ~/step.
 The physics is neck_sim.simulation; this node converts messages and keeps time.
 """
 
@@ -17,7 +20,7 @@ import time
 
 from geometry_msgs.msg import WrenchStamped
 from neck_msgs.msg import MuscleActivations
-from neck_msgs.srv import StepSimulation
+from neck_msgs.srv import RunUntil, StepSimulation
 from neck_sim import interface
 from neck_sim.checks import complete_activation_vector, InputError
 from neck_sim.node_support import (drain_subscription, LOSSLESS, publish_counts_periodically,
@@ -102,6 +105,8 @@ class SimNode(Node):
         self.create_service(Trigger, interface.SIM_RESUME, self._on_resume)
         self.create_service(Trigger, interface.SIM_RESET, self._on_reset)
         self.create_service(StepSimulation, interface.SIM_STEP, self._on_step)
+        self.create_service(RunUntil, interface.SIM_RUN_UNTIL, self._on_run_until)
+        self.stop_at = None  # [s] simulated (clock) time at which to pause, from ~/run_until
         self.add_on_set_parameters_callback(self._on_parameters)
         self._rtf = float(self.get_parameter('real_time_factor').value)
         self._wall_start, self._sim_start = time.monotonic(), self.sim.time
@@ -214,8 +219,15 @@ class SimNode(Node):
             due = self._sim_start + (time.monotonic() - self._wall_start) * self._rtf
             blocks = min(int((due - self.sim.time) / self._block_s + 0.5), MAX_BLOCKS_PER_TICK)
         for _ in range(blocks):
-            self._advance(self.steps_per_publish)
-            self._publish()
+            steps = self.steps_per_publish
+            if self.stop_at is not None:
+                steps = min(steps, self._steps_until(self.stop_at))
+            if steps > 0:
+                self._advance(steps)
+                self._publish()
+            if self.stop_at is not None and self._steps_until(self.stop_at) <= 0:
+                self.paused, self.stop_at = True, None  # at the requested time exactly
+                break
         now = time.monotonic()
         if now - self._last_report > 10.0:
             achieved = (self.sim.time - self._sim_start) / max(now - self._wall_start, 1e-9)
@@ -243,13 +255,39 @@ class SimNode(Node):
         for publisher in (self.clock_pub, self.joint_pub, self.wrench_pub):
             self.published[publisher.topic_name] += 1
 
+    def _steps_until(self, clock_time):
+        """Return the physics steps from now to the simulated (clock) time `clock_time` [s]."""
+        return int(round((clock_time - self.clock_time) / self.sim.model.opt.timestep))
+
+    def _on_run_until(self, request, response):
+        steps = self._steps_until(request.time) if np.isfinite(request.time) else 0
+        if steps <= 0:
+            response.success, response.message = False, (
+                f'time {request.time} s is not after the simulated time now '
+                f'({self.clock_time:.4f} s)')
+        else:
+            self.stop_at = float(request.time)
+            self.paused = False
+            self._wall_start, self._sim_start = time.monotonic(), self.sim.time
+            response.success, response.message = True, (
+                f'running from t = {self.clock_time:.4f} s until t = {self.stop_at:.4f} s '
+                f'({steps} steps)')
+        response.time = self.clock_time
+        return response
+
     def _on_pause(self, _request, response):
         self.paused = True
+        self.stop_at = None
+        if self.published[self.clock_pub.topic_name] == 0:
+            # Started paused, nothing published yet: the state (and /clock) at the start, so
+            # that a lockstep experiment can stamp its first load with that time.
+            self._publish()
         response.success, response.message = True, f'paused at t = {self.clock_time:.4f} s'
         return response
 
     def _on_resume(self, _request, response):
         self.paused = False
+        self.stop_at = None
         self._wall_start, self._sim_start = time.monotonic(), self.sim.time
         response.success, response.message = True, f'resumed at t = {self.clock_time:.4f} s'
         return response
