@@ -18,7 +18,7 @@ answers (solve_time). Sequences:
 
 The graph runs once per CPU placement (--placement both, the default): `shared`, every node
 free to run on any CPU, and `partitioned`, the simulator on the last CPU and the allocator and
-this client on the others, as config/validation_graph.yaml places them (neck_bringup.runner,
+this client on the others, as config/realtime_graph.yaml places them (neck_bringup.runner,
 `cpus:`). Printed per placement and sequence: loads, answered, skipped (load_policy
 keep_latest), round-trip median / p99 / max and solve median / p99 [ms] of the solved ones,
 and the cores the simulator, the allocator and this client used meanwhile (CPU s per wall s,
@@ -213,7 +213,7 @@ def main():
     parser.add_argument('--placement', default='both', choices=['both', *PLACEMENTS],
                         help='CPU placement of the nodes (shared: any CPU; partitioned: the '
                              'simulator on the last CPU, the rest on the others, as '
-                             'config/validation_graph.yaml has it); both: one after the other')
+                             'config/realtime_graph.yaml has it); both: one after the other')
     parser.add_argument('--overload', action='store_true',
                         help='run the overload table (100/1000/5000 loads/s, absurd loads)')
     parser.add_argument('--overload-seconds', type=float, default=10.0)
@@ -356,7 +356,7 @@ def overload(args):
     bag = folder / 'bag'
     topics = ('["/neck/desired_head_load:geometry_msgs/msg/WrenchStamped",'
               '"/neck/muscle_activations:neck_msgs/msg/MuscleActivations"]')
-    # The validation graph's placement unless --placement shared.
+    # The real-time graph's placement unless --placement shared.
     sim_cpus, rest_cpus = PLACEMENTS['shared' if args.placement == 'shared' else 'partitioned']
     where = {cpus: ['--cpus', cpus] if cpus else [] for cpus in (sim_cpus, rest_cpus)}
     print(f'placement: simulator {sim_cpus or "any CPU"}, the others {rest_cpus or "any CPU"}',

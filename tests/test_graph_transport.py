@@ -130,11 +130,13 @@ def test_graph_file_cpu_placement_is_checked_and_reaches_launch(tmp_path):
     with pytest.raises(RunnerError, match=r'nodes\[0\]: cpus: CPU 99999 is not available'):
         load_graph(graph)
     available = sorted(os.sched_getaffinity(0))
-    plan = {e['name']: e for e in launch_plan(REPO / 'config' / 'validation_graph.yaml')}
+    plan = {e['name']: e for e in launch_plan(REPO / 'config' / 'realtime_graph.yaml')}
     assert plan['neck_simulator']['prefix'] == f'taskset -c {available[-1]}'
     rest = ','.join(map(str, available[:-1] or available))
     assert plan['neck_muscle_allocator']['prefix'] == f'taskset -c {rest}'
-    assert plan['validator']['prefix'] == plan['experiment']['prefix'] == f'taskset -c {rest}'
+    # The validation graph runs its simulator as fast as it can: not placed.
+    validation = launch_plan(REPO / 'config' / 'validation_graph.yaml')
+    assert all(entry['prefix'] is None for entry in validation)
 
 
 def _allowed_cpus(pid):
@@ -163,4 +165,31 @@ def test_a_node_started_with_a_cpu_placement_runs_every_thread_there(domain_id, 
     allowed = _allowed_cpus(pid)
     assert len(allowed) >= 4, allowed
     assert set(allowed.values()) == {str(last)}, allowed
+    assert runner.stop() == 0, runner.output
+
+
+def test_realtime_graph_answers_a_load_with_its_nodes_placed(domain_id, probe, processes):
+    """config/realtime_graph.yaml: the simulator on the last CPU, a load answered OK."""
+    import os
+    from geometry_msgs.msg import WrenchStamped
+    from rosgraph_msgs.msg import Clock
+    runner = start_runner(['graph', str(REPO / 'config' / 'realtime_graph.yaml')], domain_id)
+    processes.append(runner)
+    available = sorted(os.sched_getaffinity(0))
+    rest = ','.join(map(str, available[:-1] or available))
+    runner.wait_for_line(rf'started neck_simulator \(pid \d+\) on CPUs {available[-1]}')
+    runner.wait_for_line(rf'started neck_muscle_allocator \(pid \d+\) on CPUs {rest}')
+    runner.wait_for_line(r'listening on /neck/desired_head_load', timeout=60.0)
+    probe.subscribe('/neck/muscle_activations', MuscleActivations)
+    probe.subscribe('/clock', Clock)
+    probe.wait_for('/clock', 10)  # the simulator runs (real time, not paused)
+    publisher = probe.node.create_publisher(WrenchStamped, '/neck/desired_head_load', 10)
+    probe.wait_for_subscribers(publisher)
+    load = WrenchStamped()
+    load.header.frame_id = 'head_cog'
+    load.wrench.force.x = 30.0
+    publisher.publish(load)
+    answer = probe.wait_for('/neck/muscle_activations', 1)[-1]
+    assert answer.status == MuscleActivations.STATUS_OK, answer.status_message
+    assert len(answer.name) == len(answer.activation) == 258
     assert runner.stop() == 0, runner.output
