@@ -41,9 +41,13 @@ DISC_LAWS = {'Table 1': {}, 'shear x3': {'shear_scale': 3.0},
                                                           'upper_shear': 'contact'},
              'muscle short-range stiffness q=10': {'short_range_stiffness': 10.0},
              'muscle short-range stiffness q=40': {'short_range_stiffness': 40.0},
-             'scapular muscles off': {'caps': {'scapular': 0.0}}}
+             'scapular muscles off': {'caps': {'scapular': 0.0}},
+             'lower facets open 3 mm': {'lower_facet_gap': 0.003}}
 # Study laws that are model options rather than disc-law arguments.
 MODEL_OPTION_LAWS = ('short_range_stiffness',)
+# Study laws set on the built dynamic model: the clearance [m] of the C2-T1 facets (the
+# model's 0.5 mm lets them close at extension MVC; at 3 mm they never engage).
+MODEL_ATTRIBUTE_LAWS = ('lower_facet_gap',)
 # Study laws that are the allocator's (activation caps): the dynamic model keeps Table 1.
 ALLOCATOR_LAWS = ('caps',)
 # (static model, fixture, band, disc laws): the paper's reproduction first, then the
@@ -69,6 +73,8 @@ DESIGNS = (
     ('atlas', 'vertical_free', 0.01, 'muscle short-range stiffness q=40'),
     ('atlas', 'vertical_free', 0.01, 'scapular muscles off'),
     ('paper', 'vertical_free', 0.01, 'scapular muscles off'),
+    ('atlas', 'vertical_free', 0.01, 'lower facets open 3 mm'),
+    ('paper', 'vertical_free', 0.01, 'lower facets open 3 mm'),
 )
 MVC_DIRECTIONS = ('flexion', 'extension', 'lateral_left', 'axial_rotation_left')
 # Ranges of the experimental study means (validation/mvc_head_force.csv, mvc_moment_t1c7.csv
@@ -96,7 +102,10 @@ def disc_variant(name, fixture, laws):
     neck = NeckModel(ModelOptions(fixture=fixture, **options))
     neck.intervertebral = IntervertebralLaws(
         **{k: v for k, v in arguments.items()
-           if k not in MODEL_OPTION_LAWS + ALLOCATOR_LAWS})
+           if k not in MODEL_OPTION_LAWS + ALLOCATOR_LAWS + MODEL_ATTRIBUTE_LAWS})
+    if 'lower_facet_gap' in arguments:
+        lower = np.array(['_facet_' in facet.name for facet in neck.tables.facets])
+        neck.facet_gap = np.where(lower, arguments['lower_facet_gap'], neck.facet_gap)
     return neck, build_static_model(neck, joint_set=name)
 
 
@@ -207,7 +216,10 @@ def write(rows, out):
               'muscles off: the allocator (MVC and every step) without the muscles that run '
               'to the scapula and clavicle (trapezius, levator scapulae, rhomboid minor: caps '
               'scapular = 0), whose shoulder girdle is fixed to T1 in both models; the dynamic '
-              'model is Table 1.', '']
+              'model is Table 1. Lower facets open 3 mm: the C2-T1 facets, which close at '
+              'extension MVC (the model has 0.5 mm of clearance) and then carry about 150 N '
+              'each and some N m of the joint moments, never engage: the static model has no '
+              'facets, so this row shows how much of the deviation their load is.', '']
     (out / 'tradeoff.md').write_text('\n'.join(lines))
     return out / 'tradeoff.md'
 

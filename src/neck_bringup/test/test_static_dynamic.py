@@ -147,3 +147,20 @@ def test_at_neutral_the_dynamic_equations_meet_the_request():
         assert neutral[2] == 0.0  # the carriage takes no vertical force
         figures = validation.compare(requested, requested, neutral)
         assert figures['relative_deviation'] < 0.03, (direction, neutral, requested)
+
+
+def test_lower_facets_open_study_changes_only_the_lower_facets():
+    """The 'lower facets open 3 mm' study: C2-T1 facets at 3 mm, every other contact as is."""
+    import numpy as np
+    from neck_bringup import design_tradeoff
+    from neck_sim.simulation import NeckModel, ModelOptions
+    model = NeckModel(ModelOptions(fixture='vertical_free'))
+    neck, static = design_tradeoff.disc_variant('atlas', 'vertical_free',
+                                                'lower facets open 3 mm')
+    names = [facet.name for facet in neck.tables.facets]
+    lower = np.array(['_facet_' in name for name in names])
+    assert lower.sum() == 12  # T1-C7 ... C3-C2, both sides
+    assert np.all(neck.facet_gap[lower] == 0.003)
+    assert np.array_equal(neck.facet_gap[~lower], model.facet_gap[~lower])
+    assert np.all(model.facet_gap[lower] == 0.0005)
+    assert len(static.muscle_names) == 258
