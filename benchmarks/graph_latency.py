@@ -247,29 +247,46 @@ def main():
     return 0
 
 
+def cpus_arguments(cpus):
+    """Return the runner arguments that place a node on `cpus` (a placement name; None: any)."""
+    return ['--cpus', cpus] if cpus else []
+
+
+def place_this_process(cpus):
+    """
+    Put this thread on `cpus` (a placement name; None: leave it); return the CPUs it had.
+
+    Called before the client starts: the threads it starts then (its DDS participant's)
+    inherit the placement.
+    """
+    own = os.sched_getaffinity(0)
+    if cpus:
+        from neck_bringup.runner import resolve_cpus
+        os.sched_setaffinity(0, resolve_cpus(cpus))
+    return own
+
+
 def run_graph(args, placement, loads):
     """Run the sequences `loads` (one dict per run) in a graph of `placement`; return figures."""
     from neck_bringup.runner import resolve_cpus
     from neck_bringup.testing import start_runner, unique_domain_id
     from neck_muscle_allocator.static_model import STATIC_MODEL_FILES
     sim_cpus, rest_cpus = PLACEMENTS[placement]
-    where = {cpus: ['--cpus', cpus] if cpus else [] for cpus in (sim_cpus, rest_cpus)}
     domain = unique_domain_id()
     processes = [
         start_runner(['node', 'neck_sim', 'simulator', '--name', 'neck_simulator',
-                      *where[sim_cpus]], domain, name='simulator'),
+                      *cpus_arguments(sim_cpus)], domain, name='simulator'),
         start_runner(['node', 'neck_muscle_allocator', 'allocator', '--name',
                       'neck_muscle_allocator', '--param',
                       f'static_model_file:={STATIC_MODEL_FILES[args.static_model]}',
-                      '--param', f'load_policy:={args.load_policy}', *where[rest_cpus]],
-                     domain, name='allocator')]
+                      '--param', f'load_policy:={args.load_policy}',
+                      *cpus_arguments(rest_cpus)], domain, name='allocator')]
     client = None
-    own_cpus = os.sched_getaffinity(0)
     cpus = {None: 'any CPU'}  # as the runners resolve them: from this process's CPUs
-    cpus.update({c: f'CPUs {",".join(map(str, resolve_cpus(c)))}' for c in where if c})
+    cpus.update({c: f'CPUs {",".join(map(str, resolve_cpus(c)))}'
+                 for c in (sim_cpus, rest_cpus) if c})
+    own_cpus = place_this_process(rest_cpus)
     try:
-        if rest_cpus:  # before the client's DDS threads start: they inherit it
-            os.sched_setaffinity(0, resolve_cpus(rest_cpus))
         processes[0].wait_for_line(r'nv = ', timeout=60.0)
         sim_started = time.monotonic()  # it steps from its first line on
         processes[1].wait_for_line(r'listening', timeout=60.0)
@@ -358,25 +375,21 @@ def overload(args):
               '"/neck/muscle_activations:neck_msgs/msg/MuscleActivations"]')
     # The real-time graph's placement unless --placement shared.
     sim_cpus, rest_cpus = PLACEMENTS['shared' if args.placement == 'shared' else 'partitioned']
-    where = {cpus: ['--cpus', cpus] if cpus else [] for cpus in (sim_cpus, rest_cpus)}
     print(f'placement: simulator {sim_cpus or "any CPU"}, the others {rest_cpus or "any CPU"}',
           file=sys.stderr)
     processes = [
-        start_runner(['node', 'neck_sim', 'simulator', *where[sim_cpus]], domain,
+        start_runner(['node', 'neck_sim', 'simulator', *cpus_arguments(sim_cpus)], domain,
                      name='simulator'),
         start_runner(['node', 'neck_muscle_allocator', 'allocator', '--param',
                       f'static_model_file:={STATIC_MODEL_FILES[args.static_model]}',
-                      '--param', f'load_policy:={args.load_policy}', *where[rest_cpus]],
-                     domain, name='allocator'),
+                      '--param', f'load_policy:={args.load_policy}',
+                      *cpus_arguments(rest_cpus)], domain, name='allocator'),
         start_runner(['node', 'neck_bringup', 'recorder', '--param', f'output:={bag}',
-                      '--param', f'topics:={topics}', *where[rest_cpus]], domain,
+                      '--param', f'topics:={topics}', *cpus_arguments(rest_cpus)], domain,
                      name='recorder')]
     client = None
     rows, absurd = [], []
-    own_cpus = os.sched_getaffinity(0)
-    if rest_cpus:
-        from neck_bringup.runner import resolve_cpus
-        os.sched_setaffinity(0, resolve_cpus(rest_cpus))
+    own_cpus = place_this_process(rest_cpus)
     try:
         for process, pattern in zip(processes, ('nv = ', 'listening', 'recording into')):
             process.wait_for_line(pattern, timeout=60.0)

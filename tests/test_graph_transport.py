@@ -1,5 +1,6 @@
 """Two processes started by the runner exchange neck_msgs/MuscleActivations with 258 entries."""
 
+import os
 import pathlib
 import re
 import signal
@@ -121,7 +122,6 @@ def test_cpu_placements_resolve_against_the_available_cpus():
 
 def test_graph_file_cpu_placement_is_checked_and_reaches_launch(tmp_path):
     """A graph's `cpus:` is validated per node and becomes ros2 launch's taskset prefix."""
-    import os
     from neck_bringup.launch_graph import launch_plan
     from neck_bringup.runner import load_graph, RunnerError
     graph = tmp_path / 'graph.yaml'
@@ -151,7 +151,6 @@ def _allowed_cpus(pid):
 
 def test_a_node_started_with_a_cpu_placement_runs_every_thread_there(domain_id, processes):
     """`--cpus last`: the node's process and all its threads (DDS ones too) stay on it."""
-    import os
     last = max(os.sched_getaffinity(0))
     runner = start_runner(['node', 'neck_bringup', 'demo_listener', '--cpus', 'last'],
                           domain_id)
@@ -170,7 +169,6 @@ def test_a_node_started_with_a_cpu_placement_runs_every_thread_there(domain_id, 
 
 def test_realtime_graph_answers_a_load_with_its_nodes_placed(domain_id, probe, processes):
     """config/realtime_graph.yaml: the simulator on the last CPU, a load answered OK."""
-    import os
     from geometry_msgs.msg import WrenchStamped
     from rosgraph_msgs.msg import Clock
     runner = start_runner(['graph', str(REPO / 'config' / 'realtime_graph.yaml')], domain_id)

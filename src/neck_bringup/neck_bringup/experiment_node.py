@@ -175,9 +175,7 @@ class ExperimentRunner(Node):
         load meets it there; otherwise the simulator resumes.
         """
         client = self.pause if self.get_parameter('lockstep').value else self.resume
-        future = client.call_async(Trigger.Request())
-        executor.spin_until_future_complete(future, timeout_sec=10.0)
-        if future.result() is None:
+        if self._call(executor, client) is None:
             raise RuntimeError('simulator did not answer the start of the protocol')
 
     def _publish_load(self, load, stamp):
@@ -227,8 +225,9 @@ class ExperimentRunner(Node):
         if key in self.sent_at:
             self.round_trips.append(time.monotonic() - self.sent_at.pop(key))
 
-    def _call(self, executor, client):
-        future = client.call_async(Trigger.Request())
+    def _call(self, executor, client, request=None):
+        """Call a simulator service (Trigger by default); return its answer, None after 10 s."""
+        future = client.call_async(Trigger.Request() if request is None else request)
         executor.spin_until_future_complete(future, timeout_sec=10.0)
         return future.result()
 
@@ -252,11 +251,8 @@ class ExperimentRunner(Node):
 
     def _run_to_step_end(self, executor):
         """Let the simulator run until the current step's end and pause there (lockstep)."""
-        request = RunUntil.Request()
-        request.time = float(self.step_end)
-        future = self.run_until.call_async(request)
-        executor.spin_until_future_complete(future, timeout_sec=10.0)
-        response = future.result()
+        response = self._call(executor, self.run_until,
+                              RunUntil.Request(time=float(self.step_end)))
         if response is None or not response.success:
             # A step already over (a zero hold): resume as without ~/run_until.
             self.get_logger().warning(

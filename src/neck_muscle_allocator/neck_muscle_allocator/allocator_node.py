@@ -214,12 +214,10 @@ class AllocatorNode(Node):
     def skipped_bytes(self, request):
         """Return the serialized STATUS_SKIPPED answer to a load superseded before its solve."""
         stamp = request.header.stamp
-        load = request.wrench
         nan = float('nan')
         return self.writer.serialize(
-            (stamp.sec, stamp.nanosec), 'head_cog', (), (),
-            (load.force.x, load.force.y, load.force.z, load.torque.x, load.torque.y,
-             load.torque.z), MuscleActivations.STATUS_SKIPPED,
+            (stamp.sec, stamp.nanosec), 'head_cog', (), (), wrench_to_vector(request.wrench),
+            MuscleActivations.STATUS_SKIPPED,
             'skipped: a newer load arrived first (load_policy keep_latest)', nan, nan, nan, 0.0)
 
     def stop_worker(self):
@@ -231,11 +229,9 @@ class AllocatorNode(Node):
     def answer_bytes(self, result, request):
         """Return the serialized MuscleActivations answer of an Allocation for `request`."""
         stamp = request.header.stamp
-        load = request.wrench
         return self.writer.serialize(
             (stamp.sec, stamp.nanosec), 'head_cog', result.activation, result.force,
-            (load.force.x, load.force.y, load.force.z, load.torque.x, load.torque.y,
-             load.torque.z), STATUS_CODES[result.status], result.message,
+            wrench_to_vector(request.wrench), STATUS_CODES[result.status], result.message,
             float(result.feasible_scale), float(result.cost), float(result.residual),
             float(result.solve_time))
 
