@@ -275,3 +275,21 @@ def test_loads_lost_on_the_way_are_reported(allocator_node, probe):
     assert int(match.group(1)) > 0
     answered = len(probe.received.get('/neck/muscle_activations', []))
     assert answered < 3000  # the ones that did arrive are answered; the rest is reported
+
+
+@pytest.mark.parametrize('override, reason', [
+    ('static_model_file:=/nonexistent/model.npz',
+     'static model file not found: /nonexistent/model.npz'),
+    ('load_policy:=drop_everything', 'load_policy must be one of'),
+])
+def test_allocator_with_a_bad_configuration_says_so_in_one_line(domain_id, processes,
+                                                                override, reason):
+    """A missing model file or an unknown policy: one [FATAL] line, no traceback, exit 1."""
+    process = start_runner(['node', 'neck_muscle_allocator', 'allocator', '--param', override],
+                           domain_id, name='allocator')
+    processes.append(process)
+    assert process.process.wait(60) == 1
+    process.stop()
+    assert any('[FATAL]' in line and reason in line for line in process.output.splitlines()), \
+        process.output
+    assert 'Traceback' not in process.output, process.output

@@ -19,7 +19,8 @@ from geometry_msgs.msg import WrenchStamped
 from neck_msgs.msg import MuscleActivations
 from neck_msgs.srv import ComputeMvc
 from neck_muscle_allocator import allocator
-from neck_muscle_allocator.static_model import STATIC_MODEL_FILE, StaticModel
+from neck_muscle_allocator.static_model import (STATIC_MODEL_FILE, StaticModel,
+                                                StaticModelError)
 from neck_muscle_allocator.wire import MuscleActivationsWriter
 from neck_sim import interface
 from neck_sim.node_support import (drain_subscription, LOSSLESS, publish_counts_periodically,
@@ -42,6 +43,8 @@ class AllocatorNode(Node):
     """Thin ROS wrapper around MuscleAllocator."""
 
     DEFAULT_NAME = interface.ALLOCATOR
+    # Configuration errors spin_until_shutdown reports in one line (exit 1).
+    STARTUP_ERRORS = (StaticModelError, allocator.AllocatorInputError)
 
     def __init__(self):
         """Declare the parameters, load the static model, set up topics and the service."""

@@ -111,6 +111,7 @@ def init_with_stop_flag(args=None):
 # graph within 1.3 s on an idle machine, later on a loaded one (tests), hence 2.5 s.
 DUPLICATE_CHECK_S = 2.5
 EXIT_DUPLICATE = 2
+EXIT_STARTUP_ERROR = 1  # the node's STARTUP_ERRORS (spin_until_shutdown)
 
 
 class DuplicateNodeError(RuntimeError):
@@ -321,7 +322,9 @@ def spin_until_shutdown(node_factory, args=None, on_exit=None, name=None):
     running get at most STOP_WAIT_S. on_exit: optional callable(node) run after spinning (for
     final reports). name: the node's default name; given, a node of that (remapped) name
     already running makes this one refuse to start: EXIT_DUPLICATE (2), nothing created or
-    published. Returns 0 so console scripts exit cleanly.
+    published. The node class's STARTUP_ERRORS (optional, a tuple of exception types) raised
+    while it is built are reported as one `[FATAL]` line: EXIT_STARTUP_ERROR (1). Returns 0
+    so console scripts exit cleanly.
     """
     stop = init_with_stop_flag(args)
     node = None
@@ -333,7 +336,13 @@ def spin_until_shutdown(node_factory, args=None, on_exit=None, name=None):
             except DuplicateNodeError as error:
                 print(f'[FATAL] {error}', file=sys.stderr, flush=True)
                 return EXIT_DUPLICATE
-        node = node_factory()
+        try:
+            node = node_factory()
+        except getattr(node_factory, 'STARTUP_ERRORS', ()) as error:
+            # A bad configuration (a missing or corrupt model file, a parameter out of its
+            # set): one line naming it, not a traceback; nothing was published.
+            print(f'[FATAL] {error}', file=sys.stderr, flush=True)
+            return EXIT_STARTUP_ERROR
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         side = [SideSpinner(other, stop) for other in getattr(node, 'side_nodes', ())]
