@@ -129,15 +129,15 @@ class TopicProbe:
 
     def __init__(self, domain_id):
         """Create the context, node and a background executor."""
+        from neck_sim.node_support import make_executor
         import rclpy
-        from rclpy.executors import SingleThreadedExecutor
         # Before the first participant of this process: Fast DDS reads its profile once.
         confine_to_loopback(os.environ)
         self._rclpy = rclpy
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node('test_probe', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = make_executor(context=self.context)  # the nodes' executor
         self.executor.add_node(self.node)
         self.received = {}
         self._cond = threading.Condition()

@@ -167,14 +167,20 @@ class AllocatorNode(Node):
         self.answered += 1
         self.published[self.publisher.topic_name] = self.answered
 
-    def _receive_load(self, msg, info):
+    def _receive_load(self, msg):
         """Handle this load and the ones already waiting behind it (drain_subscription)."""
-        self._handle_load(msg, info)
+        # The executor passes no message info (the EventsExecutor cannot): this one counts as
+        # received unnumbered, the ones drained behind it come with their numbers.
+        self.load_gaps.observe_unnumbered()
+        self._solve_or_take(msg)
         drain_subscription(self.load_subscription, self._handle_load)
 
     def _handle_load(self, msg, info):
         """Count loads lost on the way (sequence gaps), then solve or take the load."""
         self._count_gap(info.get('publication_sequence_number'))
+        self._solve_or_take(msg)
+
+    def _solve_or_take(self, msg):
         if self.load_policy == 'queue':
             self._on_load(msg)
         else:

@@ -10,6 +10,7 @@ import signal
 import sys
 import threading
 import time
+import traceback
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Wrench
@@ -37,6 +38,34 @@ USABLE = (MuscleActivations.STATUS_OK, MuscleActivations.STATUS_INFEASIBLE)
 UNUSABLE = (MuscleActivations.STATUS_INVALID_INPUT, MuscleActivations.STATUS_SOLVER_ERROR,
             MuscleActivations.STATUS_SKIPPED)
 STOP_WAIT_S = 0.5  # [s] a stop waits at most this long for callbacks still running
+# The executor every node of the project spins with: 'events' (rclpy's EventsExecutor, in
+# C++) or 'single' (rclpy's SingleThreadedExecutor, in Python); environment variable
+# NECK_EXECUTOR, 'events' when unset.
+EXECUTORS = ('events', 'single')
+
+
+def make_executor(context=None):
+    """
+    Return the executor a node of the project spins with (NECK_EXECUTOR, see EXECUTORS).
+
+    rclpy's SingleThreadedExecutor rebuilds its wait set in Python for every callback: an
+    echo node spent 0.40 ms of CPU a message with it and 0.26 ms with the EventsExecutor,
+    its client 0.40 core against 0.15 at 400 messages/s (benchmarks/executor_overhead.py).
+    On two cores, the simulator on one, the allocator and a 1000 loads/s client share the
+    other: that difference is the margin that keeps the burst's answers within a few ms.
+    """
+    kind = os.environ.get('NECK_EXECUTOR', 'events') or 'events'
+    if kind not in EXECUTORS:
+        raise ValueError(f'NECK_EXECUTOR must be one of {", ".join(EXECUTORS)}, got {kind!r}')
+    if kind == 'events':
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:  # an rclpy older than the EventsExecutor's Jazzy backport
+            print('[WARN] rclpy has no EventsExecutor: using its SingleThreadedExecutor',
+                  file=sys.stderr, flush=True)
+        else:
+            return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
 
 
 COUNTS_PERIOD_S = 1.0  # [s] wall clock between two neck_msgs/PublishedCounts of a node
@@ -226,13 +255,23 @@ class SequenceGaps:
     acknowledged yet when it publishes faster than they take them; those never arrive, and
     nothing else says so. rclpy gives each message's publication sequence number but not its
     publisher, so gaps are attributed only while exactly one publisher is matched; a new
-    publisher (its numbers restart) resets the reference.
+    publisher (its numbers restart) resets the reference. A message received without its
+    number (rclpy's EventsExecutor in the Jazzy wheels cannot pass a callback its message
+    info) still counts as received: the next numbered one settles the gap, so a loss is
+    counted once a numbered message follows it (under load every message after the first of
+    a callback is taken with its number, drain_subscription).
     """
 
     def __init__(self):
         """Start with nothing missed."""
         self.missed = 0
         self._last = None
+        self._unnumbered = 0  # received since the last numbered message, number unknown
+
+    def observe_unnumbered(self):
+        """Take one received message whose sequence number is unknown."""
+        if self._last is not None:
+            self._unnumbered += 1
 
     def observe(self, sequence, publishers):
         """
@@ -242,19 +281,19 @@ class SequenceGaps:
         many publishers the subscription matches now.
         """
         if sequence is None or publishers != 1:
-            self._last = None
+            self._last, self._unnumbered = None, 0
             return 0
         missed = 0
         if self._last is not None and sequence > self._last + 1:
-            missed = sequence - self._last - 1
+            missed = max(0, sequence - self._last - 1 - self._unnumbered)
             self.missed += missed
-        self._last = sequence
+        self._last, self._unnumbered = sequence, 0
         return missed
 
 
 class SideSpinner:
     """
-    A node of the process spun by its own SingleThreadedExecutor in a thread of its own.
+    A node of the process spun by an executor of its own (make_executor) in its own thread.
 
     rclpy's MultiThreadedExecutor costs about 0.5 ms a callback (a relay node passing a
     258-entry message managed 1684 callbacks/s with it, 3827/s with the single-threaded one),
@@ -266,7 +305,7 @@ class SideSpinner:
         """Start spinning `node` until `stop` (the flag list of init_with_stop_flag) is set."""
         self.node = node
         self._stop = stop
-        self._executor = SingleThreadedExecutor(context=node.context)
+        self._executor = make_executor(context=node.context)
         self._executor.add_node(node)
         self._thread = threading.Thread(target=self._spin, daemon=True,
                                         name=f'spin {node.get_name()}')
@@ -343,7 +382,7 @@ def spin_until_shutdown(node_factory, args=None, on_exit=None, name=None):
             # set): one line naming it, not a traceback; nothing was published.
             print(f'[FATAL] {error}', file=sys.stderr, flush=True)
             return EXIT_STARTUP_ERROR
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
         side = [SideSpinner(other, stop) for other in getattr(node, 'side_nodes', ())]
         while not stop and rclpy.ok():
@@ -356,6 +395,10 @@ def spin_until_shutdown(node_factory, args=None, on_exit=None, name=None):
         wait_for_acknowledgements(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        # The process ends below without Python's teardown, which would have printed this.
+        traceback.print_exc()
+        raise
     finally:
         if node is not None:
             if on_exit is not None:
