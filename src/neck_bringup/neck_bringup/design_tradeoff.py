@@ -42,7 +42,9 @@ DISC_LAWS = {'Table 1': {}, 'shear x3': {'shear_scale': 3.0},
              'muscle short-range stiffness q=10': {'short_range_stiffness': 10.0},
              'muscle short-range stiffness q=40': {'short_range_stiffness': 40.0},
              'scapular muscles off': {'caps': {'scapular': 0.0}},
-             'lower facets open 3 mm': {'lower_facet_gap': 0.003}}
+             'lower facets open 3 mm': {'lower_facet_gap': 0.003},
+             'compression x10': {'compression_scale': 10.0},
+             'shear x10, compression x10': {'shear_scale': 10.0, 'compression_scale': 10.0}}
 # Study laws that are model options rather than disc-law arguments.
 MODEL_OPTION_LAWS = ('short_range_stiffness',)
 # Study laws set on the built dynamic model: the clearance [m] of the C2-T1 facets (the
@@ -75,6 +77,12 @@ DESIGNS = (
     ('paper', 'vertical_free', 0.01, 'scapular muscles off'),
     ('atlas', 'vertical_free', 0.01, 'lower facets open 3 mm'),
     ('paper', 'vertical_free', 0.01, 'lower facets open 3 mm'),
+    ('atlas', 'vertical_free', 0.01, 'compression x10'),
+    ('atlas', 'vertical_free', 0.01, 'shear x10, compression x10'),
+    ('atlas', 'vertical_free', 0.001, 'shear x10'),
+    ('atlas', 'vertical_free', 0.001, 'shear x10, compression x10'),
+    ('paper', 'vertical_free', 0.01, 'shear x10, compression x10'),
+    ('paper', 'vertical_free', 0.001, 'shear x10, compression x10'),
 )
 MVC_DIRECTIONS = ('flexion', 'extension', 'lateral_left', 'axial_rotation_left')
 # Ranges of the experimental study means (validation/mvc_head_force.csv, mvc_moment_t1c7.csv
@@ -219,7 +227,14 @@ def write(rows, out):
               'model is Table 1. Lower facets open 3 mm: the C2-T1 facets, which close at '
               'extension MVC (the model has 0.5 mm of clearance) and then carry about 150 N '
               'each and some N m of the joint moments, never engage: the static model has no '
-              'facets, so this row shows how much of the deviation their load is.', '']
+              'facets, so this row shows how much of the deviation their load is. '
+              "Compression x10: every joint's compression law ten times stiffer (the spine "
+              "shortens less under the muscles' pull; not measured). Alone it changes "
+              "little, nor does the band or the discs' shear alone; together (band 0.1 %, "
+              'shear and compression x10) the atlas model comes near the 5 % target: the '
+              "deformation that remains comes from the joints' translations, which the "
+              'static model holds rigid, and from the residual the band allows, both at once '
+              '(and the strength then leaves the experimental ranges).', '']
     (out / 'tradeoff.md').write_text('\n'.join(lines))
     return out / 'tradeoff.md'
 

@@ -189,19 +189,23 @@ def one_sided_rotations(panjabi):
 class IntervertebralLaws:
     """The 8 joints' 6-DOF laws; `generalized_force(q)` gives the 48 joint forces."""
 
-    def __init__(self, panjabi=None, shear_scale=1.0, preload=None, upper_shear='disc'):
+    def __init__(self, panjabi=None, shear_scale=1.0, preload=None, upper_shear='disc',
+                 compression_scale=1.0):
         """
         Build the rotation laws from Panjabi 2001 (the shipped table by default).
 
         For sensitivity studies only (neck_bringup.design_tradeoff; the model uses the
-        defaults): shear_scale multiplies the discs' Table 1 shear stiffnesses; preload
+        defaults): shear_scale multiplies the discs' Table 1 shear stiffnesses;
+        compression_scale every joint's compression law (force and stiffness); preload
         'shear' or 'all' multiplies the disc joints' shear (or shear and rotation) laws by
         the preload factor of their own compressive force (PRELOAD_FORCES, PRELOAD_FACTORS);
         upper_shear 'contact' gives C2-C1 and C1-C0 the shear stiffness UPPER_SHEAR instead
         of Table 1's ('disc').
         """
-        if not (np.isfinite(shear_scale) and shear_scale > 0):
-            raise ValueError(f'shear_scale must be positive, got {shear_scale}')
+        for name, value in (('shear_scale', shear_scale),
+                            ('compression_scale', compression_scale)):
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f'{name} must be positive, got {value}')
         if preload not in PRELOAD_MODES:
             raise ValueError(f'preload must be one of {PRELOAD_MODES}, got {preload!r}')
         if upper_shear not in UPPER_SHEAR_MODES:
@@ -253,8 +257,9 @@ class IntervertebralLaws:
         split = np.zeros((len(JOINTS), 6))
         split[:, :3] = np.nextafter(0.0, 1.0)
         self._negative_below = split.reshape(-1)
-        # Every joint bears compression (the upper ones through their lumped law: see above).
-        self.bears_compression = np.ones(len(JOINTS), dtype=bool)
+        # Every joint bears compression (the upper ones through their lumped law: see above),
+        # with the law times compression_scale (1 but in studies).
+        self.bears_compression = np.full(len(JOINTS), float(compression_scale))
 
     @property
     def shear_anterior(self):

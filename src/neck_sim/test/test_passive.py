@@ -192,6 +192,26 @@ def test_shear_scale_multiplies_the_disc_shear_laws_only():
         passive.IntervertebralLaws(preload='axial')
 
 
+def test_compression_scale_multiplies_the_compression_laws_only():
+    """compression_scale (studies) scales every joint's axial compression law, nothing else."""
+    q = np.zeros(48)
+    q[0::6], q[1::6], q[2::6], q[4::6] = 1e-3, -1e-3, -2e-4, 0.02
+    table1 = passive.IntervertebralLaws()
+    stiffer = passive.IntervertebralLaws(compression_scale=10.0)
+    axial = np.zeros(48, dtype=bool)
+    axial[2::6] = True
+    force, reference = stiffer.generalized_force(q), table1.generalized_force(q)
+    compression = passive.compression_force(2e-4)
+    assert compression > 0
+    assert np.allclose(force[axial] - reference[axial], 9 * compression)
+    assert np.array_equal(force[~axial], reference[~axial])
+    q[2::6] = 1e-4  # in tension the compression law is silent
+    assert np.array_equal(stiffer.generalized_force(q), table1.generalized_force(q))
+    for bad in (0.0, -2.0, float('nan')):
+        with pytest.raises(ValueError, match='compression_scale'):
+            passive.IntervertebralLaws(compression_scale=bad)
+
+
 def test_preload_stiffening_follows_the_disc_compression():
     """preload='shear': disc shear x 1 unloaded, x 2.2 at 200 N, x 2.9 beyond 400 N."""
     laws = passive.IntervertebralLaws(preload='shear')
