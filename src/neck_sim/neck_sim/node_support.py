@@ -48,11 +48,11 @@ def make_executor(context=None):
     """
     Return the executor a node of the project spins with (NECK_EXECUTOR, see EXECUTORS).
 
-    rclpy's SingleThreadedExecutor rebuilds its wait set in Python for every callback: an
-    echo node spent 0.40 ms of CPU a message with it and 0.26 ms with the EventsExecutor,
-    its client 0.40 core against 0.15 at 400 messages/s (benchmarks/executor_overhead.py).
-    On two cores, the simulator on one, the allocator and a 1000 loads/s client share the
-    other: that difference is the margin that keeps the burst's answers within a few ms.
+    rclpy's SingleThreadedExecutor rebuilds its wait set in Python for every callback: at
+    400 messages/s an echo node spent 0.41 ms of CPU a message with it and 0.20 ms with the
+    EventsExecutor, its client 0.61 against 0.22 ms (benchmarks/executor_overhead.py). On
+    two cores, the simulator on one, the allocator and a 1000 loads/s client share the
+    other: that difference is the margin that keeps most bursts' answers within 1-2 ms.
     """
     kind = os.environ.get('NECK_EXECUTOR', 'events') or 'events'
     if kind not in EXECUTORS:
