@@ -38,15 +38,17 @@ USABLE = (MuscleActivations.STATUS_OK, MuscleActivations.STATUS_INFEASIBLE)
 UNUSABLE = (MuscleActivations.STATUS_INVALID_INPUT, MuscleActivations.STATUS_SOLVER_ERROR,
             MuscleActivations.STATUS_SKIPPED)
 STOP_WAIT_S = 0.5  # [s] a stop waits at most this long for callbacks still running
-# The executor every node of the project spins with: 'events' (rclpy's EventsExecutor, in
-# C++) or 'single' (rclpy's SingleThreadedExecutor, in Python); environment variable
-# NECK_EXECUTOR, 'events' when unset.
+# The executor of the nodes spun here (spin_until_shutdown, SideSpinner) and of the test
+# probe: 'events' (rclpy's EventsExecutor, in C++) or 'single' (rclpy's
+# SingleThreadedExecutor, in Python); environment variable NECK_EXECUTOR, 'events' when
+# unset. The recorder keeps the single-threaded one: its callbacks take the message info,
+# which the Jazzy wheel's EventsExecutor cannot pass (SequenceGaps).
 EXECUTORS = ('events', 'single')
 
 
 def make_executor(context=None):
     """
-    Return the executor a node of the project spins with (NECK_EXECUTOR, see EXECUTORS).
+    Return the executor the project's nodes spin with (NECK_EXECUTOR, see EXECUTORS).
 
     rclpy's SingleThreadedExecutor rebuilds its wait set in Python for every callback: at
     400 messages/s an echo node spent 0.41 ms of CPU a message with it and 0.20 ms with the
