@@ -117,10 +117,11 @@ def main():
               f'{result["client_cpu_per_msg"] * 1e3:14.3f}  {result["rtt_median"]:7.3f}  '
               f'{result["rtt_p99"]:7.3f}')
     single, events = results['single'], results['events']
-    echo_ratio = events['echo_cpu_per_msg'] / single['echo_cpu_per_msg']
-    print(f'events / single: echo CPU {echo_ratio:.2f}, client CPU {events["client_cpu_per_msg"] / single["client_cpu_per_msg"]:.2f}, '
-          f'rtt median {events["rtt_median"] / single["rtt_median"]:.2f}, p99 '
-          f'{events["rtt_p99"] / single["rtt_p99"]:.2f}')
+    ratios = {key: events[key] / single[key]
+              for key in ('echo_cpu_per_msg', 'client_cpu_per_msg', 'rtt_median', 'rtt_p99')}
+    print(f'events / single: echo CPU {ratios["echo_cpu_per_msg"]:.2f}, client CPU '
+          f'{ratios["client_cpu_per_msg"]:.2f}, rtt median {ratios["rtt_median"]:.2f}, p99 '
+          f'{ratios["rtt_p99"]:.2f}')
 
 
 if __name__ == '__main__':
