@@ -23,13 +23,32 @@ import sys
 
 from neck_bringup import bag_tools
 from neck_bringup.dds import PROFILE_VARIABLES
-from neck_bringup.testing import ManagedProcess, ros_environment, start_runner
+from neck_bringup.testing import (ephemeral_port_start, ManagedProcess, ros_environment,
+                                  start_runner, unique_domain_id)
 from neck_msgs.msg import MuscleActivations
 import pytest
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 OUTSIDER = pathlib.Path(__file__).resolve().parent / 'dds_outsider.py'
 UNCONFINED = dict.fromkeys(PROFILE_VARIABLES, '')
+
+
+@pytest.fixture
+def domain_id():
+    """
+    Return a domain of the test's own whose RTPS ports all lie below the ephemeral ports.
+
+    rmw_fastrtps keeps send-only sockets on ephemeral ports of every interface; in a domain
+    above 100 the RTPS range (7400 + 250 d) overlaps the ephemeral range, and such a socket
+    could land on an RTPS port number by chance (seen once: 192.0.2.2:56036 in domain 194),
+    which the port check below would take for a receiving port.
+    """
+    return unique_domain_id(below_port=ephemeral_port_start())
+
+
+def test_the_domain_of_these_tests_lies_below_the_ephemeral_ports(domain_id):
+    """The fixture's whole RTPS port range is below the first ephemeral port."""
+    assert 7400 + 250 * (domain_id + 1) <= ephemeral_port_start()
 
 
 def host_address():

@@ -8,6 +8,7 @@ events (an output line seen, a message received), each with a timeout, never by 
 
 import itertools
 import os
+import pathlib
 import re
 import signal
 import subprocess
@@ -17,20 +18,37 @@ import time
 
 from neck_bringup.dds import confine_to_loopback, reserve_domain
 
+RTPS_PORT_BASE, RTPS_DOMAIN_GAIN = 7400, 250  # DDSI-RTPS default port mapping: PB, DG
+
+
+def ephemeral_port_start():
+    """Return the lowest port the kernel hands out as ephemeral (32768 if unreadable)."""
+    try:
+        return int(pathlib.Path('/proc/sys/net/ipv4/ip_local_port_range').read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return 32768
+
+
 _domain_counter = itertools.count()
 _reservations = []  # held until the process ends: no other test process gets these domains
 
 
-def unique_domain_id():
+def unique_domain_id(below_port=None):
     """
     Return a ROS domain id (1..200) no other process of the project holds.
 
     Candidates start at a pid-dependent place; each is reserved through
     neck_bringup.dds.reserve_domain (a loopback socket), so concurrent test processes and
-    main jobs (215-232) never share a domain.
+    main jobs (215-232) never share a domain. below_port: only domains whose whole RTPS port
+    range (7400 + 250 d ... + 249, the DDS standard's default mapping) lies below that port,
+    e.g. below the kernel's ephemeral ports (ephemeral_port_start), so that no ephemeral
+    socket can sit in the domain's range.
     """
     start = (os.getpid() * 7 + next(_domain_counter) * 13) % 200
     candidates = [1 + (start + k) % 200 for k in range(200)]
+    if below_port is not None:
+        candidates = [d for d in candidates if RTPS_PORT_BASE + RTPS_DOMAIN_GAIN * (d + 1)
+                      <= below_port]
     domain, reservation = reserve_domain(candidates)
     _reservations.append(reservation)
     return domain
