@@ -3,7 +3,7 @@
 import os
 
 from neck_bringup.dds import confine_to_loopback
-from neck_bringup.testing import unique_domain_id
+from neck_bringup.testing import start_runner, unique_domain_id
 import pytest
 
 
@@ -41,3 +41,15 @@ def test_an_unknown_executor_is_refused_by_name(context, monkeypatch):
     monkeypatch.setenv('NECK_EXECUTOR', 'multi')
     with pytest.raises(ValueError, match="events, single, got 'multi'"):
         make_executor(context=context)
+
+
+def test_a_node_with_an_unknown_executor_says_so_in_one_line(processes):
+    """NECK_EXECUTOR=multi: the allocator starts nothing, one [FATAL] line, exit 1."""
+    process = start_runner(['node', 'neck_muscle_allocator', 'allocator'], unique_domain_id(),
+                           name='allocator', extra_env={'NECK_EXECUTOR': 'multi'})
+    processes.append(process)
+    assert process.process.wait(60) == 1
+    process.stop()
+    assert any('[FATAL]' in line and "got 'multi'" in line
+               for line in process.output.splitlines()), process.output
+    assert 'Traceback' not in process.output, process.output

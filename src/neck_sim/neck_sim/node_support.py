@@ -364,7 +364,8 @@ def spin_until_shutdown(node_factory, args=None, on_exit=None, name=None):
     final reports). name: the node's default name; given, a node of that (remapped) name
     already running makes this one refuse to start: EXIT_DUPLICATE (2), nothing created or
     published. The node class's STARTUP_ERRORS (optional, a tuple of exception types) raised
-    while it is built are reported as one `[FATAL]` line: EXIT_STARTUP_ERROR (1). Returns 0
+    while it is built, and an unknown NECK_EXECUTOR, are reported as one `[FATAL]` line:
+    EXIT_STARTUP_ERROR (1). Returns 0
     so console scripts exit cleanly.
     """
     stop = init_with_stop_flag(args)
@@ -378,13 +379,17 @@ def spin_until_shutdown(node_factory, args=None, on_exit=None, name=None):
                 print(f'[FATAL] {error}', file=sys.stderr, flush=True)
                 return EXIT_DUPLICATE
         try:
+            executor = make_executor()
+        except ValueError as error:  # NECK_EXECUTOR names no executor: before any node exists
+            print(f'[FATAL] {error}', file=sys.stderr, flush=True)
+            return EXIT_STARTUP_ERROR
+        try:
             node = node_factory()
         except getattr(node_factory, 'STARTUP_ERRORS', ()) as error:
             # A bad configuration (a missing or corrupt model file, a parameter out of its
             # set): one line naming it, not a traceback; nothing was published.
             print(f'[FATAL] {error}', file=sys.stderr, flush=True)
             return EXIT_STARTUP_ERROR
-        executor = make_executor()
         executor.add_node(node)
         side = [SideSpinner(other, stop) for other in getattr(node, 'side_nodes', ())]
         while not stop and rclpy.ok():
