@@ -24,7 +24,7 @@ import sys
 from neck_bringup import bag_tools
 from neck_bringup.dds import PROFILE_VARIABLES
 from neck_bringup.testing import (ephemeral_port_start, ManagedProcess, ros_environment,
-                                  start_runner, unique_domain_id)
+                                  rtps_ports, start_runner, unique_domain_id)
 from neck_msgs.msg import MuscleActivations
 import pytest
 
@@ -48,7 +48,7 @@ def domain_id():
 
 def test_the_domain_of_these_tests_lies_below_the_ephemeral_ports(domain_id):
     """The fixture's whole RTPS port range is below the first ephemeral port."""
-    assert 7400 + 250 * (domain_id + 1) <= ephemeral_port_start()
+    assert rtps_ports(domain_id).stop <= ephemeral_port_start()
 
 
 def host_address():
@@ -132,10 +132,9 @@ def test_nodes_receive_on_loopback_only(domain_id, tmp_path, processes):
     # rmw_fastrtps' own LOCALHOST transport keeps send-only sockets (ephemeral ports, one per
     # interface, announced in no locator); none may share a receiving port or sit in the
     # domain's RTPS port range.
-    base = 7400 + 250 * domain_id
     for address, port in elsewhere:
         assert port not in receiving, f'{address}:{port} receives off loopback\n' + listing
-        assert not base <= port < base + 250, f'{address}:{port} is an RTPS port\n' + listing
+        assert port not in rtps_ports(domain_id), f'{address}:{port} is an RTPS port\n' + listing
 
 
 def test_no_dds_packets_off_loopback(domain_id, probe, processes, tmp_path):
@@ -146,10 +145,8 @@ def test_no_dds_packets_off_loopback(domain_id, probe, processes, tmp_path):
             pytest.fail('tcpdump is required under CI (.ci/run installs it)')
         pytest.skip('tcpdump not installed')
     capture = tmp_path / 'capture.pcap'
-    # RTPS ports of a domain d: 7400 + 250 d + {0, 1} (multicast), + 10 + 2 i, + 11 + 2 i
-    # (unicast of participant i): all within [7400 + 250 d, 7400 + 250 (d + 1)).
-    base = 7400 + 250 * domain_id
-    port_filter = f'udp and portrange {base}-{base + 249}'
+    ports = rtps_ports(domain_id)  # every port of the domain's RTPS traffic
+    port_filter = f'udp and portrange {ports.start}-{ports.stop - 1}'
     sniffer = subprocess.Popen(
         [tcpdump, '-i', 'any', '-n', '-U', '-w', str(capture),
          port_filter],

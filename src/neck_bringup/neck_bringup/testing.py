@@ -21,6 +21,17 @@ from neck_bringup.dds import confine_to_loopback, reserve_domain
 RTPS_PORT_BASE, RTPS_DOMAIN_GAIN = 7400, 250  # DDSI-RTPS default port mapping: PB, DG
 
 
+def rtps_ports(domain_id):
+    """
+    Return range(first, end) of the UDP ports DDS uses in `domain_id` (default mapping).
+
+    Multicast PB + DG d + {0, 1}, unicast of participant i PB + DG d + {10, 11} + 2 i: all
+    within [PB + DG d, PB + DG (d + 1)).
+    """
+    first = RTPS_PORT_BASE + RTPS_DOMAIN_GAIN * domain_id
+    return range(first, first + RTPS_DOMAIN_GAIN)
+
+
 def ephemeral_port_start():
     """Return the lowest port the kernel hands out as ephemeral (32768 if unreadable)."""
     try:
@@ -47,8 +58,7 @@ def unique_domain_id(below_port=None):
     start = (os.getpid() * 7 + next(_domain_counter) * 13) % 200
     candidates = [1 + (start + k) % 200 for k in range(200)]
     if below_port is not None:
-        candidates = [d for d in candidates if RTPS_PORT_BASE + RTPS_DOMAIN_GAIN * (d + 1)
-                      <= below_port]
+        candidates = [d for d in candidates if rtps_ports(d).stop <= below_port]
     domain, reservation = reserve_domain(candidates)
     _reservations.append(reservation)
     return domain

@@ -109,7 +109,7 @@ class SimNode(Node):
         self.stop_at = None  # [s] simulated (clock) time at which to pause, from ~/run_until
         self.add_on_set_parameters_callback(self._on_parameters)
         self._rtf = float(self.get_parameter('real_time_factor').value)
-        self._wall_start, self._sim_start = time.monotonic(), self.sim.time
+        self._restart_pacing()
         self._last_report = time.monotonic()
         self.timer = None
         self._start_timer()
@@ -132,7 +132,7 @@ class SimNode(Node):
                     return SetParametersResult(successful=False,
                                                reason='real_time_factor must be a float >= 0')
                 self._rtf = parameter.value
-                self._wall_start, self._sim_start = time.monotonic(), self.sim.time
+                self._restart_pacing()
                 self._start_timer()
             elif parameter.name == 'mode':
                 try:
@@ -184,7 +184,7 @@ class SimNode(Node):
         self.sim.reset()
         self.sim.set_fixture(self.mode == 'isometric')
         self.resets += 1
-        self._wall_start, self._sim_start = time.monotonic(), self.sim.time
+        self._restart_pacing()
         self._event(f'reset: {why}')
         self._publish()
 
@@ -255,6 +255,10 @@ class SimNode(Node):
         for publisher in (self.clock_pub, self.joint_pub, self.wrench_pub):
             self.published[publisher.topic_name] += 1
 
+    def _restart_pacing(self):
+        """Pace the physics against the wall clock from now on (after a pause, reset, rate)."""
+        self._wall_start, self._sim_start = time.monotonic(), self.sim.time
+
     def _steps_until(self, clock_time):
         """Return the physics steps from now to the simulated (clock) time `clock_time` [s]."""
         return int(round((clock_time - self.clock_time) / self.sim.model.opt.timestep))
@@ -268,7 +272,7 @@ class SimNode(Node):
         else:
             self.stop_at = float(request.time)
             self.paused = False
-            self._wall_start, self._sim_start = time.monotonic(), self.sim.time
+            self._restart_pacing()
             response.success, response.message = True, (
                 f'running from t = {self.clock_time:.4f} s until t = {self.stop_at:.4f} s '
                 f'({steps} steps)')
@@ -288,7 +292,7 @@ class SimNode(Node):
     def _on_resume(self, _request, response):
         self.paused = False
         self.stop_at = None
-        self._wall_start, self._sim_start = time.monotonic(), self.sim.time
+        self._restart_pacing()
         response.success, response.message = True, f'resumed at t = {self.clock_time:.4f} s'
         return response
 
