@@ -63,6 +63,28 @@ def publishers_for(probe, qos=QOS):
             for name, info in TOPICS.items()}
 
 
+def wait_until_recording(probe, topics, timeout=30.0):
+    """
+    Block until the recorder reports a matched publisher on every topic of `topics`.
+
+    A publisher's own match (wait_for_subscribers) can come before the recorder's reader has
+    matched it: data sent in between reaches the reader only once it has, and a recorder
+    stopped at once may record none of it (seen once in CI: 0 of 300 per topic).
+    """
+    import time
+    from neck_msgs.msg import RecorderStatus
+    probe.subscribe('/neck/recorder_status', RecorderStatus)
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        statuses = probe.received.get('/neck/recorder_status', [])
+        if statuses:
+            matched = dict(zip(statuses[-1].topics, statuses[-1].matched_publishers))
+            if all(matched.get(topic, 0) >= 1 for topic in topics):
+                return
+        time.sleep(0.02)
+    raise TimeoutError(f'the recorder matched no publisher of {topics} within {timeout} s')
+
+
 def recorded_counts(recorder):
     """Parse the recorder's closing report."""
     match = recorder.wait_for_line(r'recorder: recorded (\{.*\})')
@@ -103,6 +125,7 @@ def test_stop_while_publishing_keeps_an_unbroken_prefix(domain_id, probe, tmp_pa
     publishers = publishers_for(probe, STREAM_QOS)
     for publisher in publishers.values():
         probe.wait_for_subscribers(publisher)
+    wait_until_recording(probe, TOPICS)
     sequence = 0
     while sequence < 20000:
         for name, publisher in publishers.items():
